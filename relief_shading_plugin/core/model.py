@@ -1,0 +1,135 @@
+"""An ONNX relief-shading model and its contract.
+
+Contract: one float32 input N x 1 x H x W of normalised elevation (H, W multiples of 32) and one
+float32 output N x 1 x h x w, the central crop of the input tile, with shading in [0, 1].
+`metadata_props` describe the model (see REQUIRED_METADATA).
+"""
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ShadingError
+from .tiling import TileGeometry
+
+REQUIRED_METADATA = ("name", "description", "input_tile_size", "output_tile_size", "cell_size_m",
+                     "light_azimuth", "k_min", "k_max", "attribution", "license")
+
+
+def onnxruntime_install_hint():
+    """The exact command that installs onnxruntime for the Python this code runs in."""
+    if sys.platform == "win32":
+        return "open the OSGeo4W Shell and run: python -m pip install onnxruntime"
+    python = os.path.join(sys.exec_prefix, "bin", "python3")
+    return f"run: {python} -m pip install --user onnxruntime"
+
+
+def _import_onnxruntime():
+    try:
+        import onnxruntime
+    except ImportError as error:
+        raise ShadingError("Neural Hillshade needs the Python package onnxruntime, which the Python "
+                           f"of QGIS cannot import ({error}). To install it, {onnxruntime_install_hint()}, "
+                           "then restart QGIS.") from error
+    return onnxruntime
+
+
+def session_options(onnxruntime):
+    options = onnxruntime.SessionOptions()
+    options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.intra_op_num_threads = os.cpu_count() or 1
+    return options
+
+
+def execution_providers(onnxruntime):
+    """CUDA where onnxruntime-gpu finds a GPU, else the CPU."""
+    available = onnxruntime.get_available_providers()
+    return [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in available]
+
+
+@dataclass(frozen=True)
+class ModelInfo:
+    name: str
+    description: str
+    tiles: TileGeometry
+    cell_size_m: float
+    light_azimuth: float
+    k_min: float
+    k_max: float
+    attribution: str
+    license: str
+    dynamic_size: bool   # whether the graph accepts tiles larger than input_tile_size
+
+
+class ReliefModel:
+    """A validated onnxruntime session with the model's metadata."""
+
+    def __init__(self, path, session, info, metadata):
+        self.path, self.session, self.info, self.metadata = path, session, info, metadata
+        self._input = session.get_inputs()[0].name
+
+    def run(self, batch):
+        """Shade a float32 batch N x 1 x H x W; returns N x 1 x (H - 2b) x (W - 2b)."""
+        return self.session.run(None, {self._input: batch})[0]
+
+
+def _number(metadata, key, path):
+    try:
+        return float(metadata[key])
+    except ValueError:
+        raise ShadingError(f"The model {path} has metadata {key}={metadata[key]!r}, which is not a number.")
+
+
+def _read_info(metadata, path, input_shape):
+    missing = [key for key in REQUIRED_METADATA if key not in metadata]
+    if missing:
+        raise ShadingError(f"The model {path} lacks the metadata {', '.join(missing)}; a Neural Hillshade "
+                           "model must carry " + ", ".join(REQUIRED_METADATA) + ".")
+    sizes = [_number(metadata, key, path) for key in ("input_tile_size", "output_tile_size")]
+    if any(size != int(size) for size in sizes):
+        raise ShadingError(f"The model {path} has tile sizes {sizes} that are not whole numbers.")
+    try:
+        tiles = TileGeometry(int(sizes[0]), int(sizes[1]), blend=0)
+    except ShadingError as error:
+        raise ShadingError(f"The model {path} does not fit: {error}")
+    return ModelInfo(
+        name=metadata["name"], description=metadata["description"], tiles=tiles,
+        cell_size_m=_number(metadata, "cell_size_m", path),
+        light_azimuth=_number(metadata, "light_azimuth", path),
+        k_min=_number(metadata, "k_min", path), k_max=_number(metadata, "k_max", path),
+        attribution=metadata["attribution"], license=metadata["license"],
+        dynamic_size=not all(isinstance(d, int) for d in input_shape[2:]))
+
+
+def load_model(path):
+    """Open and validate a model; a ShadingError says plainly what does not fit the contract."""
+    onnxruntime = _import_onnxruntime()
+    if not os.path.isfile(path):
+        raise ShadingError(f"The model file {path} does not exist.")
+    try:
+        session = onnxruntime.InferenceSession(path, sess_options=session_options(onnxruntime),
+                                               providers=execution_providers(onnxruntime))
+    except Exception as error:
+        raise ShadingError(f"The model file {path} is not a readable ONNX model ({error}).") from error
+    inputs, outputs = session.get_inputs(), session.get_outputs()
+    if len(inputs) != 1 or len(outputs) != 1:
+        raise ShadingError(f"The model {path} has {len(inputs)} inputs and {len(outputs)} outputs; "
+                           "a relief-shading model has one of each.")
+    for role, arg in (("input", inputs[0]), ("output", outputs[0])):
+        if arg.type != "tensor(float)" or len(arg.shape) != 4 or arg.shape[1] not in (1, "1"):
+            raise ShadingError(f"The model {path} has the {role} {arg.name} of type {arg.type} and shape "
+                               f"{arg.shape}; it must be float32 N x 1 x H x W.")
+    metadata = session.get_modelmeta().custom_metadata_map
+    info = _read_info(metadata, path, inputs[0].shape)
+    model = ReliefModel(path, session, info, metadata)
+    size = info.tiles.input_size
+    try:
+        probe = model.run(np.zeros((1, 1, size, size), np.float32))
+    except Exception as error:
+        raise ShadingError(f"The model {path} fails on a {size} x {size} tile ({error}).") from error
+    expected = (1, 1, info.tiles.output_size, info.tiles.output_size)
+    if probe.shape != expected:
+        raise ShadingError(f"The model {path} returns a {probe.shape} tile for a {size} x {size} input; "
+                           f"its metadata promise {expected} (the central crop).")
+    return model

@@ -1,0 +1,150 @@
+"""GDAL input and output: the elevation raster to shade and the 8-bit shading written safely."""
+import contextlib
+import os
+import tempfile
+
+import numpy as np
+from osgeo import gdal
+
+from .errors import ShadingError
+
+FILL_CHUNK_ROWS = 512
+FILL_DISTANCE = 256   # cells: at least the context a tile sees beyond its output
+
+
+@contextlib.contextmanager
+def gdal_exceptions():
+    """GDAL errors as exceptions inside the core, without changing the setting for QGIS."""
+    previous = gdal.GetUseExceptions()
+    gdal.UseExceptions()
+    try:
+        yield
+    finally:
+        if not previous:
+            gdal.DontUseExceptions()
+
+
+def open_elevation(path, band_index):
+    try:
+        dataset = gdal.Open(str(path))
+    except RuntimeError as error:
+        raise ShadingError(f"The input {path} cannot be read as a raster ({error}). Choose a DEM in a "
+                           "format GDAL reads, such as GeoTIFF.") from error
+    if dataset is None or dataset.RasterCount == 0:
+        raise ShadingError(f"The input {path} is not a raster with bands. Choose a DEM.")
+    if not 1 <= band_index <= dataset.RasterCount:
+        raise ShadingError(f"The input has {dataset.RasterCount} band(s); band {band_index} does not exist. "
+                           f"Choose a band from 1 to {dataset.RasterCount}.")
+    return dataset
+
+
+class Elevations:
+    """The DEM on the shading grid: elevations with holes filled, and which cells hold data."""
+
+    def __init__(self, dataset, band_index, workdir):
+        self._keep = [dataset]
+        self.band = dataset.GetRasterBand(band_index)
+        self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
+        self.z_min, self.z_max, self.missing = self._range()
+        if self.missing == self.height * self.width:
+            raise ShadingError("The raster holds no data: every cell is nodata. Check the band and its "
+                               "nodata value.")
+        self.filled = self.band
+        if self.missing:
+            self.filled = self._fill(dataset, band_index, workdir)
+
+    def _chunks(self):
+        for row in range(0, self.height, FILL_CHUNK_ROWS):
+            yield row, min(FILL_CHUNK_ROWS, self.height - row)
+
+    def _read(self, band, row, col, rows, cols):
+        values = band.ReadAsArray(col, row, cols, rows).astype(np.float64)
+        valid = band.GetMaskBand().ReadAsArray(col, row, cols, rows) > 0
+        return values, valid & np.isfinite(values)
+
+    def _range(self):
+        z_min, z_max, missing = np.inf, -np.inf, 0
+        for row, rows in self._chunks():
+            values, valid = self._read(self.band, row, 0, rows, self.width)
+            missing += int(valid.size - valid.sum())
+            if valid.any():
+                z_min, z_max = min(z_min, values[valid].min()), max(z_max, values[valid].max())
+        return float(z_min), float(z_max), missing
+
+    def _fill(self, dataset, band_index, workdir):
+        """Interpolate into holes, so that coastlines and gaps do not shade as cliffs."""
+        path = os.path.join(workdir, "filled.tif")
+        copy = gdal.Translate(path, dataset, bandList=[band_index], outputType=gdal.GDT_Float32,
+                              creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"])
+        gdal.FillNodata(copy.GetRasterBand(1), None, FILL_DISTANCE, 0)
+        self._keep.append(copy)
+        return copy.GetRasterBand(1)
+
+    def read(self, row, col, rows, cols):
+        """Elevations of a block; cells too far from any data to be filled take the lowest elevation."""
+        if not self.missing:
+            return self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
+        values, valid = self._read(self.filled, row, col, rows, cols)
+        values[~valid] = self.z_min
+        return values
+
+    def valid(self, row, col, rows, cols):
+        if not self.missing:
+            return np.ones((rows, cols), bool)
+        return self._read(self.band, row, col, rows, cols)[1]
+
+
+def resampled(dataset, band_index, grid, workdir):
+    """The band warped (cubic) onto `grid` in the same CRS, as a temporary GeoTIFF."""
+    band_only = gdal.Translate(os.path.join(workdir, "band.vrt"), dataset, format="VRT", bandList=[band_index])
+    path = os.path.join(workdir, "resampled.tif")
+    gdal.Warp(path, band_only, outputBounds=grid.bounds, width=grid.width, height=grid.height,
+              resampleAlg="cubic", outputType=gdal.GDT_Float32, dstNodata=float("nan"),
+              creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"], multithread=True)
+    return gdal.Open(path)
+
+
+class ShadingWriter:
+    """An 8-bit GeoTIFF written beside its destination and moved there only when complete."""
+
+    def __init__(self, path, grid, projection, metadata):
+        path = os.path.abspath(str(path))
+        if os.path.splitext(path)[1].lower() not in (".tif", ".tiff"):
+            raise ShadingError(f"The output {path} must be a GeoTIFF file ending in .tif.")
+        folder = os.path.dirname(path)
+        if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
+            raise ShadingError(f"The output folder {folder} does not exist or is not writable; choose "
+                               "another output file.")
+        self.path = path
+        handle, self.partial = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".",
+                                                suffix=".partial.tif", dir=folder)
+        os.close(handle)
+        self.dataset = gdal.GetDriverByName("GTiff").Create(
+            self.partial, grid.width, grid.height, 1, gdal.GDT_Byte,
+            ["TILED=YES", "COMPRESS=DEFLATE", "PREDICTOR=2", "BIGTIFF=IF_SAFER"])
+        self.dataset.SetGeoTransform(grid.geotransform)
+        if projection:
+            self.dataset.SetProjection(projection)
+        self.dataset.SetMetadata(metadata)
+        self.band = self.dataset.GetRasterBand(1)
+        self.band.SetNoDataValue(0)
+        self.band.SetColorInterpretation(gdal.GCI_GrayIndex)
+        self.band.SetDescription("shading")
+
+    def write(self, window, shading, valid):
+        """Shading in [0, 1] becomes grey levels 1..255; 0 is nodata."""
+        levels = (np.rint(np.clip(shading, 0.0, 1.0) * 254) + 1).astype(np.uint8)
+        levels[~valid] = 0
+        self.band.WriteArray(levels, window.col, window.row)
+
+    def commit(self):
+        self.band = None
+        self.dataset.FlushCache()
+        self.dataset = None
+        os.replace(self.partial, self.path)
+
+    def discard(self):
+        self.band = self.dataset = None
+        for path in (self.partial, self.partial + ".aux.xml"):
+            if os.path.exists(path):
+                os.remove(path)

@@ -1,0 +1,258 @@
+"""Shade a DEM file with a relief-shading model, window by window.
+
+The block loop lives here; what each tile computes is the model's business. Per window of the
+output grid: find the lattice tiles it needs (see tiling and rotation), shade those not cached,
+blend them, turn the result back onto the grid and write it.
+"""
+import math
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from .errors import ShadingError
+from .grid import ground_cells, metres_per_cell, native_grid, shading_grid
+from .model import load_model
+from .normalise import check_k_range, check_z_range, normalise_elevation
+from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, resampled
+from .rotation import Rotation, sample
+from .tiling import SIZE_MULTIPLE, TileGeometry
+from .windows import windows
+
+SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
+LARGE_TILE = 1024          # input cells of a tile when the model accepts any size
+WINDOW = 1024              # output cells per side of a window
+CELL_SIZE_WARNING_RATIO = 10
+
+
+class Report:
+    """What the core tells its caller; the QGIS algorithm maps it onto its feedback."""
+
+    def info(self, message):
+        pass
+
+    def warning(self, message):
+        pass
+
+    def progress(self, fraction):
+        pass
+
+    def cancelled(self):
+        return False
+
+
+class Cancelled(Exception):
+    """The user stopped the run; nothing was written."""
+
+
+@dataclass
+class ShadeOptions:
+    band: int = 1
+    azimuth: Optional[float] = None      # default: the model's training azimuth
+    k_min: Optional[float] = None        # default: the model's
+    k_max: Optional[float] = None
+    z_min: Optional[float] = None        # default: the raster's own range
+    z_max: Optional[float] = None
+    cell_size: Optional[float] = None    # metres; default: the raster's own
+    blend: int = 20
+    tile_size: Optional[int] = None      # input cells; default: LARGE_TILE where the model allows
+    window: int = WINDOW
+
+
+@dataclass
+class ShadeResult:
+    path: str
+    model: str
+    azimuth: float
+    k_range: tuple
+    z_range: tuple
+    cell_size_m: float
+    seconds: float
+    warnings: list = field(default_factory=list)
+
+
+def choose_tiles(info, options, lattice_extent):
+    """Tile geometry: the model's own, or one large tile per lattice window where it accepts any size."""
+    native = TileGeometry(info.tiles.input_size, info.tiles.output_size, options.blend)
+    requested = options.tile_size or (LARGE_TILE if info.dynamic_size else native.input_size)
+    if requested != native.input_size and not info.dynamic_size:
+        raise ShadingError(f"The model only accepts {native.input_size}-cell tiles, not {requested}.")
+    if requested % SIZE_MULTIPLE or requested < native.input_size:
+        raise ShadingError(f"The tile size {requested} must be a multiple of {SIZE_MULTIPLE} and at least "
+                           f"the model's {native.input_size}.")
+    # no larger than the whole lattice needs, so a small raster is one tile
+    enough = lattice_extent + 2 * (native.border + native.blend + SAMPLING_MARGIN)
+    enough = -(-enough // SIZE_MULTIPLE) * SIZE_MULTIPLE
+    return native.resized(max(native.input_size, min(requested, enough)))
+
+
+def lattice_polygon(rotation, window, margin=SAMPLING_MARGIN):
+    """Corners, on the lattice, of a window grown by `margin` cells (room for bilinear sampling)."""
+    rows = [window.row - margin, window.row - margin, window.row + window.height - 1 + margin,
+            window.row + window.height - 1 + margin]
+    cols = [window.col - margin, window.col + window.width - 1 + margin,
+            window.col + window.width - 1 + margin, window.col - margin]
+    u, v = rotation.to_lattice(np.array(rows, float), np.array(cols, float))
+    return np.stack([u, v], axis=1)
+
+
+def _clip(polygon, axis, limit, keep_above):
+    """Sutherland-Hodgman: the part of a convex polygon on one side of a line axis = limit."""
+    inside = (polygon[:, axis] >= limit) if keep_above else (polygon[:, axis] <= limit)
+    kept = []
+    for i in range(len(polygon)):
+        a, b = polygon[i], polygon[(i + 1) % len(polygon)]
+        if inside[i]:
+            kept.append(a)
+        if inside[i] != inside[(i + 1) % len(polygon)]:
+            t = (limit - a[axis]) / (b[axis] - a[axis])
+            kept.append(a + t * (b - a))
+    return np.array(kept).reshape(-1, 2)
+
+
+def tiles_for_window(tiles, polygon):
+    """Lattice tiles (ty, tx) whose output cells meet the polygon."""
+    needed = []
+    u_lo, u_hi = math.floor(polygon[:, 0].min()), math.floor(polygon[:, 0].max()) + 1
+    for ty in tiles.tiles_covering(u_lo, u_hi + 1):
+        band = _clip(_clip(polygon, 0, ty * tiles.step, True), 0, ty * tiles.step + tiles.output_size - 1, False)
+        if len(band):
+            v_lo, v_hi = math.floor(band[:, 1].min()), math.floor(band[:, 1].max()) + 1
+            needed.extend((ty, tx) for tx in tiles.tiles_covering(v_lo, v_hi + 1))
+    return needed
+
+
+class TileShader:
+    """Shades lattice tiles (weighted by their blending ramps) and keeps them while windows need them."""
+
+    def __init__(self, model, elevations, rotation, tiles, z_range, k_range):
+        self.model, self.elevations, self.rotation, self.tiles = model, elevations, rotation, tiles
+        self.z_range, self.k_range = z_range, k_range
+        ramp = tiles.ramp()
+        self.weights = ramp[:, None] * ramp[None, :]
+        self.cache = {}
+
+    def shade(self, ty, tx):
+        t = self.tiles
+        offsets = np.arange(t.input_size) - t.border
+        u, v = np.meshgrid(ty * t.step + offsets, tx * t.step + offsets, indexing="ij")
+        rows, cols = self.rotation.to_grid(u, v)
+        z = sample(self.elevations.read, rows, cols, self.elevations.height, self.elevations.width)
+        x = normalise_elevation(z, *self.z_range, *self.k_range)
+        return self.model.run(x[None, None])[0, 0] * self.weights
+
+    def blended(self, needed, polygon):
+        """Blended shading on the lattice cells around a window; returns (origin u, origin v, values)."""
+        t = self.tiles
+        u0, v0 = (math.floor(polygon[:, i].min()) for i in (0, 1))
+        u1, v1 = (math.floor(polygon[:, i].max()) + 2 for i in (0, 1))
+        values = np.zeros((u1 - u0, v1 - v0), np.float32)
+        for ty, tx in needed:
+            a, c = ty * t.step, tx * t.step
+            top, left = max(a, u0), max(c, v0)
+            bottom, right = min(a + t.output_size, u1), min(c + t.output_size, v1)
+            if top < bottom and left < right:
+                values[top - u0:bottom - u0, left - v0:right - v0] += \
+                    self.cache[ty, tx][top - a:bottom - a, left - c:right - c]
+        return u0, v0, values
+
+
+def shade_dem(input_path, output_path, model_path, options=None, report=None):
+    """Shade band `options.band` of a DEM into an 8-bit GeoTIFF; returns a ShadeResult."""
+    options, report = options or ShadeOptions(), report or Report()
+    with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
+        return _shade(input_path, output_path, model_path, options, report, workdir)
+
+
+def _shade(input_path, output_path, model_path, options, report, workdir):
+    started = time.perf_counter()
+    warnings = []
+
+    def warn(message):
+        warnings.append(message)
+        report.warning(message)
+
+    dataset = open_elevation(input_path, options.band)
+    model = load_model(model_path)
+    info = model.info
+    k_range = (info.k_min if options.k_min is None else options.k_min,
+               info.k_max if options.k_max is None else options.k_max)
+    check_k_range(*k_range)
+    if (options.z_min is None) != (options.z_max is None):
+        raise ShadingError("Give both Z_MIN and Z_MAX, or neither (then the raster's own range is used).")
+    if options.z_min is not None:
+        check_z_range(options.z_min, options.z_max)
+    azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
+    report.info(f"Model: {info.name} ({model_path}); trained for light from {info.light_azimuth:g} degrees "
+                f"on {info.cell_size_m:g} m cells.")
+
+    native, cells = native_grid(dataset), ground_cells(dataset)
+    grid = shading_grid(native, cells, options.cell_size)
+    cell_m = metres_per_cell(grid, native, cells)
+    if cells.crs_kind == "none":
+        warn("The raster has no coordinate reference system: its cell size cannot be checked against the "
+             f"model's {info.cell_size_m:g} m; its cells are taken to be square. Assign a CRS to be sure.")
+    else:
+        ratio = cell_m / info.cell_size_m
+        if ratio > CELL_SIZE_WARNING_RATIO or ratio < 1 / CELL_SIZE_WARNING_RATIO:
+            warn(f"The shading cells of {cell_m:.4g} m are more than {CELL_SIZE_WARNING_RATIO} times "
+                 f"{'coarser' if ratio > 1 else 'finer'} than the model's training cells of "
+                 f"{info.cell_size_m:g} m; expect a poor shading. Set CELL_SIZE closer to it.")
+    report.info(f"Cells: {cells.x_m:.4g} x {cells.y_m:.4g} m ({cells.crs_kind} CRS); shading on "
+                f"{grid.width} x {grid.height} cells of {cell_m:.4g} m.")
+
+    source = (dataset, options.band) if grid == native else (resampled(dataset, options.band, grid, workdir), 1)
+    elevations = Elevations(*source, workdir)
+    z_range = (elevations.z_min, elevations.z_max) if options.z_min is None else (options.z_min, options.z_max)
+    report.info(f"Elevations {elevations.z_min:.6g} to {elevations.z_max:.6g}; normalised from "
+                f"[{z_range[0]:.6g}, {z_range[1]:.6g}] to [{k_range[0]:g}, {k_range[1]:g}]"
+                + (f"; {elevations.missing} nodata cells filled before shading." if elevations.missing else "."))
+    if elevations.z_min == elevations.z_max and options.z_min is None:
+        warn("The raster is flat (one elevation everywhere): it shades as an even grey.")
+
+    # the raster starts far enough into the lattice that its edges need no neighbouring tile
+    rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width,
+                        margin=options.blend + SAMPLING_MARGIN)
+    tiles = choose_tiles(info, options, rotation.extent)
+    report.info(f"Light from {azimuth:g} degrees (the DEM turned {rotation.angle:g} degrees); tiles of "
+                f"{tiles.input_size} cells shading their central {tiles.output_size}, blended over {tiles.blend}.")
+
+    plan = [(w, lattice_polygon(rotation, w)) for w in windows(grid.height, grid.width, options.window)]
+    plan = [(w, polygon, tiles_for_window(tiles, polygon)) for w, polygon in plan]
+    last_use = {tile: i for i, (_, _, needed) in enumerate(plan) for tile in needed}
+    shader = TileShader(model, elevations, rotation, tiles, z_range, k_range)
+    metadata = {"TIFFTAG_SOFTWARE": "Neural Hillshade", "TIFFTAG_COPYRIGHT": info.attribution,
+                "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",
+                "NEURAL_HILLSHADE_K_RANGE": f"{k_range[0]:g} {k_range[1]:g}",
+                "NEURAL_HILLSHADE_Z_RANGE": f"{z_range[0]:.8g} {z_range[1]:.8g}",
+                "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
+    writer = ShadingWriter(output_path, grid, dataset.GetProjection(), metadata)
+    try:
+        done = 0
+        for index, (window, polygon, needed) in enumerate(plan):
+            for tile in needed:
+                if tile not in shader.cache:
+                    if report.cancelled():
+                        raise Cancelled()
+                    shader.cache[tile] = shader.shade(*tile)
+                    done += 1
+                    report.progress(done / len(last_use))
+            u0, v0, values = shader.blended(needed, polygon)
+            rows, cols = np.meshgrid(np.arange(window.row, window.row + window.height),
+                                     np.arange(window.col, window.col + window.width), indexing="ij")
+            u, v = rotation.to_lattice(rows, cols)
+            shading = sample(lambda r, c, h, w: values[r:r + h, c:c + w], u - u0, v - v0, *values.shape)
+            writer.write(window, shading, elevations.valid(window.row, window.col, window.height, window.width))
+            for tile in needed:
+                if last_use[tile] == index:
+                    del shader.cache[tile]
+        writer.commit()
+    except BaseException:
+        writer.discard()
+        raise
+    seconds = time.perf_counter() - started
+    report.info(f"Shaded {len(last_use)} tiles in {seconds:.2f} s; wrote {writer.path}.")
+    return ShadeResult(writer.path, info.name, azimuth, k_range, z_range, cell_m, seconds, warnings)

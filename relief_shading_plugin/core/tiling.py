@@ -1,0 +1,78 @@
+"""Tiles of a fully convolutional network, their blending, and edge reflection.
+
+A model reads an input tile of `input_size` cells and shades only its centre, the output
+tile, `border` cells in from each side (the paper's 256 -> 156 with a border of 50). Output
+tiles lie on one global lattice: tile k covers cells [k * step, k * step + output_size) with
+step = output_size - blend, so neighbours overlap by `blend` cells. In the overlap, linear
+ramps that add up to exactly 1 cross-fade the two tiles. Because the lattice is global, a
+cell's value never depends on which window asked for it.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ShadingError
+
+SIZE_MULTIPLE = 32   # five 2x poolings
+
+
+@dataclass(frozen=True)
+class TileGeometry:
+    input_size: int
+    output_size: int
+    blend: int = 20
+
+    def __post_init__(self):
+        if self.input_size % SIZE_MULTIPLE:
+            raise ShadingError(f"The input tile size {self.input_size} is not a multiple of {SIZE_MULTIPLE}.")
+        if (self.input_size - self.output_size) % 2 or self.output_size <= 0 or self.output_size > self.input_size:
+            raise ShadingError(f"The output tile ({self.output_size}) must be the centre of the input tile "
+                               f"({self.input_size}), with the same border on every side.")
+        if not 0 <= self.blend <= self.output_size // 2:
+            raise ShadingError(f"BLEND ({self.blend}) must be between 0 and half the output tile "
+                               f"({self.output_size // 2} cells).")
+
+    @property
+    def border(self):
+        return (self.input_size - self.output_size) // 2
+
+    @property
+    def step(self):
+        return self.output_size - self.blend
+
+    def crop(self, array):
+        """The central output crop of an input-sized array (last two axes)."""
+        b = self.border
+        return array[..., b:b + self.output_size, b:b + self.output_size]
+
+    def resized(self, input_size):
+        """The same border and blend on a larger input tile (large-window inference)."""
+        return TileGeometry(input_size, input_size - 2 * self.border, self.blend)
+
+    def tiles_covering(self, start, stop):
+        """Indices k of the lattice tiles that touch cells [start, stop) along one axis."""
+        first = (start - self.output_size) // self.step + 1
+        last = (stop - 1) // self.step
+        return range(first, last + 1)
+
+    def ramp(self):
+        """Weights along one axis of an output tile: linear ramps of `blend` cells at both ends.
+
+        Tile k's falling ramp and tile k+1's rising ramp cover the same cells and add up to 1.
+        """
+        weights = np.ones(self.output_size, dtype=np.float32)
+        if self.blend:
+            rising = (np.arange(self.blend, dtype=np.float32) + 0.5) / self.blend
+            weights[:self.blend] = rising
+            weights[-self.blend:] = 1.0 - rising
+        return weights
+
+
+def reflect(index, size):
+    """Mirror (integer or fractional) cell coordinates into [0, size - 1], as numpy's 'reflect' pad."""
+    index = np.asarray(index)
+    if size == 1:
+        return np.zeros_like(index)
+    period = 2 * (size - 1)
+    index = np.mod(index, period)
+    return np.where(index > size - 1, period - index, index)
