@@ -41,7 +41,7 @@ def contract_model(nodes, initializers, metadata, border):
     return model
 
 
-def lambert_model(gain=100.0, azimuth=315.0, altitude=45.0, input_size=256, border=16, **metadata):
+def lambert_model(gain=30.0, azimuth=315.0, altitude=45.0, input_size=256, border=16, **metadata):
     """Lambertian reflection of a surface whose slope is `gain` x the normalised elevation step per cell."""
     az, alt = math.radians(azimuth), math.radians(altitude)
     light = np.array([math.sin(az) * math.cos(alt), math.cos(az) * math.cos(alt)], np.float32)

@@ -13,6 +13,7 @@ import numpy as np
 from .errors import ShadingError
 from .tiling import TileGeometry
 
+DEFAULT_MODEL = "neural_swisstopo_smr100"   # the network trained on swisstopo relief
 REQUIRED_METADATA = ("name", "description", "input_tile_size", "output_tile_size", "cell_size_m",
                      "light_azimuth", "k_min", "k_max", "attribution", "license")
 
@@ -133,3 +134,18 @@ def load_model(path):
         raise ShadingError(f"The model {path} returns a {probe.shape} tile for a {size} x {size} input; "
                            f"its metadata promise {expected} (the central crop).")
     return model
+
+
+def models_folder():
+    """The shipped models: inside the plugin folder once packaged, beside it in the source tree."""
+    plugin = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    packaged = os.path.join(plugin, "models")
+    return packaged if os.path.isdir(packaged) else os.path.join(os.path.dirname(plugin), "models")
+
+
+def shipped_models():
+    """{name: path} of the shipped models, the default (trained) model first."""
+    folder = models_folder()
+    names = sorted(f[:-5] for f in os.listdir(folder) if f.endswith(".onnx")) if os.path.isdir(folder) else []
+    names.sort(key=lambda name: name != DEFAULT_MODEL)
+    return {name: os.path.join(folder, name + ".onnx") for name in names}

@@ -1,0 +1,59 @@
+# Neural Hillshade. `make shade` and `make test` do all the set-up on a fresh Debian 12 machine.
+SHELL := /bin/bash
+APT_PACKAGES := qgis python3-qgis qgis-providers gdal-bin python3-gdal python3-venv python3-matplotlib python3-pyproj
+VENV := .venv
+PYTHON := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+PLUGIN := neural_hillshade
+export PROJ_DATA := /usr/share/proj
+export GDAL_PAM_ENABLED := NO
+export QT_QPA_PLATFORM := offscreen
+
+DEM ?=
+ARGS ?=
+CONFIG ?= training/configs/interlaken.json
+STEPS ?=
+
+.PHONY: setup test shade package models train train-smoke bench clean
+
+setup: $(STAMP)
+
+# apt as root, only when a package is missing; then the venv, only when requirements.txt changed
+$(STAMP): requirements.txt
+	@dpkg -s $(APT_PACKAGES) >/dev/null 2>&1 || { \
+	  echo "Installing $(APT_PACKAGES)"; \
+	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(APT_PACKAGES); }
+	test -x $(PYTHON) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
+	$(PYTHON) -m pip install -q --disable-pip-version-check \
+	  "numpy==$$(/usr/bin/python3 -c 'import numpy; print(numpy.__version__)')" -r requirements.txt
+	touch $@
+
+models: setup
+	$(PYTHON) models/build_analytic_model.py
+
+package: setup
+	rm -rf build/$(PLUGIN) dist && mkdir -p build/$(PLUGIN)/models dist
+	cp -r relief_shading_plugin/. build/$(PLUGIN)/
+	cp metadata.txt build/$(PLUGIN)/
+	cp models/*.onnx $(wildcard models/README.md) build/$(PLUGIN)/models/
+	find build/$(PLUGIN) -name __pycache__ -prune -exec rm -rf {} +
+	cd build && ../$(PYTHON) -m zipfile -c ../dist/$(PLUGIN).zip $(PLUGIN)
+	@echo "wrote dist/$(PLUGIN).zip"
+
+test: setup package
+	$(PYTHON) -m pytest -q
+
+shade: setup package
+	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)
+
+train: setup
+	$(PYTHON) -m training.train --config $(CONFIG) $(if $(STEPS),--steps $(STEPS))
+
+train-smoke: setup
+	$(PYTHON) -m training.train --smoke --out out/train-smoke
+
+bench: setup package
+	$(PYTHON) scripts/bench.py
+
+clean:
+	rm -rf build dist out .qgis-settings

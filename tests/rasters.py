@@ -1,0 +1,42 @@
+"""Real DEMs from ../shared/data and small rasters written for a test."""
+import os
+
+import numpy as np
+import pytest
+from osgeo import gdal, osr
+
+gdal.UseExceptions()
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DEMS = os.path.join(ROOT, "..", "shared", "data", "dems")
+
+
+def dem(name):
+    path = os.path.join(DEMS, name + ".tif")
+    if not os.path.exists(path):
+        pytest.skip(f"the shared data ({DEMS}) is not here")
+    return path
+
+
+def read(path):
+    dataset = gdal.Open(str(path))
+    return dataset.GetRasterBand(1).ReadAsArray(), dataset
+
+
+def write_dem(path, array, geotransform=(0, 30, 0, 0, 0, -30), epsg=32611, nodata=None):
+    dataset = gdal.GetDriverByName("GTiff").Create(str(path), array.shape[1], array.shape[0], 1, gdal.GDT_Float32)
+    dataset.SetGeoTransform(geotransform)
+    if epsg:
+        srs = osr.SpatialReference()
+        srs.ImportFromEPSG(epsg)
+        dataset.SetProjection(srs.ExportToWkt())
+    if nodata is not None:
+        dataset.GetRasterBand(1).SetNoDataValue(nodata)
+    dataset.GetRasterBand(1).WriteArray(np.asarray(array, np.float32))
+    dataset = None
+    return str(path)
+
+
+def crop_dem(source, path, col, row, width, height):
+    gdal.Translate(str(path), source, srcWin=[col, row, width, height])
+    return str(path)
+
