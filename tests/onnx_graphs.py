@@ -15,7 +15,7 @@ METADATA = dict(name="identity crop", description="returns the normalised elevat
 
 def identity_crop(input_size=256, border=50, **metadata):
     """Output = input's central crop: every shaded cell shows the normalised elevation it came from."""
-    props = dict(METADATA, input_tile_size=input_size, output_tile_size=input_size - 2 * border, **metadata)
+    props = {**METADATA, "input_tile_size": input_size, "output_tile_size": input_size - 2 * border, **metadata}
     return contract_model([helper.make_node("Identity", ["elevation"], ["raw"])], [], props, border)
 
 

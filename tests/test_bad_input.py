@@ -1,0 +1,145 @@
+"""Bad input: a clear error naming the problem and the fix, and nothing left behind."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import onnx
+import pytest
+from onnx import TensorProto, helper
+
+from onnx_graphs import METADATA, identity_crop, save
+from rasters import dem, read, write_dem
+from relief_shading_plugin.core import Cancelled, Report, ShadeOptions, ShadingError, load_model, shade_dem
+
+LAMBERT = "models/analytic_lambert.onnx"
+
+
+@pytest.fixture
+def out_dir(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    yield folder
+    assert os.listdir(folder) == [] or os.listdir(folder) == ["out.tif"], "no partial output left"
+
+
+def fails(source, out_dir, message, model=LAMBERT, **options):
+    output = out_dir / "out.tif"
+    with pytest.raises(ShadingError, match=message):
+        shade_dem(str(source), str(output), model, ShadeOptions(**options))
+    assert not output.exists()
+
+
+def test_missing_input(out_dir):
+    fails("/nowhere/dem.tif", out_dir, "cannot be read as a raster")
+
+
+def test_input_that_is_not_a_raster(tmp_path, out_dir):
+    text = tmp_path / "notes.tif"
+    text.write_text("not a raster")
+    fails(text, out_dir, "cannot be read as a raster")
+
+
+def test_band_that_does_not_exist(san_gabriel, out_dir):
+    fails(san_gabriel, out_dir, "has 1 band.*band 2 does not exist", band=2)
+
+
+def test_all_nodata(tmp_path, out_dir):
+    fails(write_dem(tmp_path / "empty.tif", np.full((50, 60), -9999), nodata=-9999), out_dir, "holds no data")
+
+
+def test_constant_raster_shades_an_even_grey(tmp_path, out_dir):
+    flat = write_dem(tmp_path / "flat.tif", np.full((70, 90), 432.0))
+    shade_dem(flat, str(out_dir / "out.tif"), LAMBERT)
+    shading = read(out_dir / "out.tif")[0]
+    assert shading.min() == shading.max() and 1 <= shading.min() <= 255
+
+
+def test_raster_smaller_than_a_tile_is_shaded(san_gabriel, tmp_path, out_dir):
+    from rasters import crop_dem
+    tiny = crop_dem(san_gabriel, tmp_path / "tiny.tif", 500, 300, 7, 5)
+    shade_dem(tiny, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(tile_size=256))
+    shading = read(out_dir / "out.tif")[0]
+    assert shading.shape == (5, 7) and shading.min() >= 1 and shading.std() > 0
+
+
+@pytest.mark.parametrize("k_min, k_max, message", [(0.5, 0.5, "smaller than K_MAX"), (0.8, 0.2, "smaller than"),
+                                                   (-0.1, 1, "between 0 and 1"), (0, 1.5, "between 0 and 1")])
+def test_bad_k_range(san_gabriel, out_dir, k_min, k_max, message):
+    fails(san_gabriel, out_dir, message, k_min=k_min, k_max=k_max)
+
+
+def test_bad_z_range(san_gabriel, out_dir):
+    fails(san_gabriel, out_dir, r"Z_MIN \(900.0\) must be smaller than Z_MAX \(300.0\)", z_min=900.0, z_max=300.0)
+    fails(san_gabriel, out_dir, "Give both Z_MIN and Z_MAX", z_min=100.0)
+
+
+def test_negative_cell_size(san_gabriel, out_dir):
+    fails(san_gabriel, out_dir, "CELL_SIZE must be a positive number", cell_size=-30.0)
+
+
+def test_unwritable_output(san_gabriel, tmp_path):
+    with pytest.raises(ShadingError, match="does not exist or is not writable"):
+        shade_dem(san_gabriel, str(tmp_path / "missing" / "out.tif"), LAMBERT)
+    with pytest.raises(ShadingError, match="must be a GeoTIFF"):
+        shade_dem(san_gabriel, str(tmp_path / "out.png"), LAMBERT)
+
+
+def test_cancelled_run_leaves_nothing(san_gabriel, out_dir):
+    class CancelAfterFirstTile(Report):
+        tiles = 0
+
+        def progress(self, fraction):
+            self.tiles += 1
+
+        def cancelled(self):
+            return self.tiles >= 1
+
+    with pytest.raises(Cancelled):
+        shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(tile_size=256),
+                  CancelAfterFirstTile())
+    assert os.listdir(out_dir) == []
+
+
+def broken_models():
+    """(name, model, message) for models that break the contract in one way each."""
+    no_crop = identity_crop(border=0, output_tile_size=156)
+    three_bands = helper.make_model(helper.make_graph(
+        [helper.make_node("Identity", ["x"], ["y"])], "g",
+        [helper.make_tensor_value_info("x", TensorProto.FLOAT, ["N", 3, "H", "W"])],
+        [helper.make_tensor_value_info("y", TensorProto.FLOAT, ["N", 3, "H", "W"])]))
+    helper.set_model_props(three_bands, {k: str(v) for k, v in METADATA.items()})
+    no_metadata = identity_crop()
+    del no_metadata.metadata_props[:]
+    odd_tiles = identity_crop(input_size=250)
+    return [("no_crop", no_crop, r"returns a \(1, 1, 256, 256\) tile.*promise \(1, 1, 156, 156\)"),
+            ("three_bands", three_bands, r"must be float32 N x 1 x H x W"),
+            ("no_metadata", no_metadata, "lacks the metadata name, description"),
+            ("odd_tiles", odd_tiles, "not a multiple of 32")]
+
+
+@pytest.mark.parametrize("name, model, message", broken_models(), ids=[b[0] for b in broken_models()])
+def test_model_that_breaks_the_contract(san_gabriel, tmp_path, out_dir, name, model, message):
+    fails(san_gabriel, out_dir, message, model=save(model, tmp_path, name))
+
+
+def test_missing_and_corrupt_model(san_gabriel, tmp_path, out_dir):
+    fails(san_gabriel, out_dir, "does not exist", model=str(tmp_path / "absent.onnx"))
+    corrupt = tmp_path / "corrupt.onnx"
+    corrupt.write_bytes(onnx.load(LAMBERT).SerializeToString()[:200])
+    fails(san_gabriel, out_dir, "is not a readable ONNX model", model=str(corrupt))
+
+
+def test_the_shipped_model_fits_the_contract():
+    model = load_model(LAMBERT)
+    assert model.info.tiles.input_size % 32 == 0 and model.info.light_azimuth == 315
+
+
+def test_missing_onnxruntime_names_the_install_command():
+    code = ("import sys; sys.modules['onnxruntime'] = None\n"
+            "from relief_shading_plugin.core import load_model, ShadingError\n"
+            "try:\n    load_model('models/analytic_lambert.onnx')\n"
+            "except ShadingError as error:\n    print(error)\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "needs the Python package onnxruntime" in done.stdout
+    assert f"run: {sys.exec_prefix}/bin/python3 -m pip install --user onnxruntime" in done.stdout
