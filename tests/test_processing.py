@@ -1,0 +1,129 @@
+"""The algorithm inside QGIS: processing.run, batch, a graphical model, styling, cancel, errors."""
+import os
+
+import numpy as np
+import pytest
+from osgeo import gdal
+from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingException, QgsProcessingFeedback,
+                       QgsProcessingModelAlgorithm, QgsProject, QgsRasterLayer)
+from qgis.PyQt.QtGui import QPainter
+
+from rasters import dem, read
+from relief_shading_plugin.provider import NeuralHillshadeProvider
+from relief_shading_plugin.shade_algorithm import ShadeAlgorithm
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+@pytest.fixture(scope="module")
+def provider(qgis_processing):
+    registry = QgsApplication.processingRegistry()
+    provider = NeuralHillshadeProvider()   # referenced here, or Python would collect it
+    registry.addProvider(provider)
+    yield provider
+    if registry.providerById(NeuralHillshadeProvider.ID):
+        registry.removeProvider(NeuralHillshadeProvider.ID)
+
+
+def run(parameters, feedback=None):
+    import processing
+    return processing.run("neuralhillshade:shade", parameters, feedback=feedback or QgsProcessingFeedback())
+
+
+def test_algorithm_is_registered_with_help(provider):
+    algorithm = QgsApplication.processingRegistry().algorithmById("neuralhillshade:shade")
+    assert algorithm.displayName() == "Neural hillshade" and provider.name() == "Neural Hillshade"
+    names = [p.name() for p in algorithm.parameterDefinitions()]
+    assert names == ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX",
+                     "CELL_SIZE", "BLEND", "TILE_SIZE", "OUTPUT"]
+    assert "analytic_lambert" in algorithm.parameterDefinition("MODEL").options()
+    assert "at 0.2" in algorithm.shortHelpString() and "Coarser cells" in algorithm.shortHelpString()
+
+
+def test_every_parameter(provider, san_gabriel, tmp_path, models):
+    output = str(tmp_path / "shading.tif")
+    result = run({"INPUT": san_gabriel, "BAND": 1, "MODEL": "analytic_lambert", "MODEL_FILE": models["lambert"],
+                  "AZIMUTH": 135, "K_MIN": 0.1, "K_MAX": 0.6, "Z_MIN": 0, "Z_MAX": 3000, "CELL_SIZE": 60,
+                  "BLEND": 10, "TILE_SIZE": 256, "OUTPUT": output})
+    assert result["OUTPUT"] == output
+    shading, dataset = read(output)
+    assert (dataset.RasterXSize, dataset.RasterYSize) == (598, 322)   # 60 m cells over the same extent
+    metadata = dataset.GetMetadata()
+    assert metadata["NEURAL_HILLSHADE_AZIMUTH"] == "135"
+    assert metadata["NEURAL_HILLSHADE_K_RANGE"] == "0.1 0.6"
+    assert metadata["NEURAL_HILLSHADE_Z_RANGE"] == "0 3000"
+    assert shading.min() >= 1 and shading.std() > 5
+
+
+def test_defaults_come_from_the_model(provider, san_gabriel, tmp_path):
+    output = str(tmp_path / "shading.tif")
+    run({"INPUT": san_gabriel, "OUTPUT": output})
+    metadata = gdal.Open(output).GetMetadata()
+    assert metadata["NEURAL_HILLSHADE_AZIMUTH"] == "315" and metadata["NEURAL_HILLSHADE_K_RANGE"] == "0 1"
+
+
+def test_batch_of_two_dems(provider, tmp_path):
+    """As Batch Processing does: one run per row, each with its own context and feedback."""
+    rows = [(dem("mount_st_helens_volcano_30m"), tmp_path / "volcano.tif"),
+            (dem("dallas_flat_lowland_3arcsec"), tmp_path / "dallas.tif")]
+    for source, output in rows:
+        run({"INPUT": source, "K_MAX": 0.5, "OUTPUT": str(output)})
+    for source, output in rows:
+        assert gdal.Open(str(output)).GetSpatialRef().IsSame(gdal.Open(source).GetSpatialRef())
+
+
+def test_graphical_model_chains_the_algorithm(provider, san_gabriel, tmp_path):
+    import processing
+    model = QgsProcessingModelAlgorithm()
+    assert model.fromFile(os.path.join(HERE, "data", "neural_hillshade_statistics.model3"))
+    shading, statistics = str(tmp_path / "shading.tif"), str(tmp_path / "statistics.html")
+    results = processing.run(model, {"dem": san_gabriel, "shade:shading": shading,
+                                     "statistics:statistics": statistics})
+    assert results["shade:shading"] == shading and os.path.exists(statistics)
+    assert gdal.Open(shading).GetMetadataItem("NEURAL_HILLSHADE_AZIMUTH") == "135"
+    assert "Mean" in open(statistics).read()
+
+
+def test_result_opens_as_grey_shading_to_multiply(provider, san_gabriel, tmp_path):
+    import processing
+    output = str(tmp_path / "shading.tif")
+    context = QgsProcessingContext()
+    context.setProject(QgsProject.instance())
+    processing.runAndLoadResults("neuralhillshade:shade", {"INPUT": san_gabriel, "OUTPUT": output}, context=context)
+    layer = next(layer for layer in QgsProject.instance().mapLayers().values()
+                 if isinstance(layer, QgsRasterLayer) and layer.source() == output)
+    assert layer.renderer().type() == "singlebandgray"
+    assert layer.renderer().contrastEnhancement().minimumValue() == 1
+    assert layer.blendMode() == QPainter.CompositionMode.CompositionMode_Multiply
+    QgsProject.instance().removeMapLayer(layer.id())
+
+
+def test_progress_and_cancel(provider, san_gabriel, tmp_path):
+    feedback = QgsProcessingFeedback()
+    seen = []
+    feedback.progressChanged.connect(lambda value: (seen.append(value), feedback.cancel()))
+    output = tmp_path / "shading.tif"
+    with pytest.raises(QgsProcessingException, match="Cancelled: no output was written"):
+        run({"INPUT": san_gabriel, "TILE_SIZE": 256, "OUTPUT": str(output)}, feedback)
+    assert seen and seen[0] < 100 and os.listdir(tmp_path) == []
+
+
+def test_errors_reach_the_user(provider, san_gabriel, tmp_path):
+    with pytest.raises(QgsProcessingException, match=r"K_MIN \(0.9\) must be smaller than K_MAX \(0.1\)"):
+        run({"INPUT": san_gabriel, "K_MIN": 0.9, "K_MAX": 0.1, "OUTPUT": str(tmp_path / "out.tif")})
+    assert os.listdir(tmp_path) == []
+
+
+def test_log_names_model_ranges_cells_and_time(provider, san_gabriel, tmp_path):
+    class Log(QgsProcessingFeedback):
+        lines = []
+
+        def pushInfo(self, info):  # noqa: N802
+            self.lines.append(info)
+
+    feedback = Log()
+    run({"INPUT": san_gabriel, "OUTPUT": str(tmp_path / "out.tif")}, feedback)
+    log = "\n".join(feedback.lines)
+    for expected in ("Model: Analytic Lambert", "Elevations 315 to 2295", "cells of 30 m", "Shaded", " s;"):
+        assert expected in log
+    assert isinstance(ShadeAlgorithm().createInstance(), ShadeAlgorithm)

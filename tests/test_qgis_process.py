@@ -1,0 +1,62 @@
+"""The packaged plugin, installed from dist/neural_hillshade.zip, run from the shell by qgis_process."""
+import os
+import zipfile
+
+import numpy as np
+import pytest
+from osgeo import gdal
+
+from qgis_run import ROOT, qgis_process, shade
+from rasters import dem
+
+ZIP = os.path.join(ROOT, "dist", "neural_hillshade.zip")
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    """The zip unpacked into a fresh plugins folder, as QGIS's "Install from ZIP" does."""
+    assert os.path.exists(ZIP), "make package writes the zip (make test runs it first)"
+    with zipfile.ZipFile(ZIP) as archive:
+        names = archive.namelist()
+        assert {name.split("/")[0] for name in names} == {"neural_hillshade"}
+        assert "neural_hillshade/metadata.txt" in names and "neural_hillshade/models/analytic_lambert.onnx" in names
+        folder = tmp_path_factory.mktemp("plugins")
+        archive.extractall(folder)
+    metadata = open(folder / "neural_hillshade" / "metadata.txt").read()
+    assert "hasProcessingProvider=yes" in metadata and "qgisMinimumVersion=3.22" in metadata
+    return str(folder), str(tmp_path_factory.mktemp("profile") / "profile")
+
+
+def bounds(dataset):
+    x0, dx, _, y0, _, dy = dataset.GetGeoTransform()
+    return np.array([x0, y0 + dy * dataset.RasterYSize, x0 + dx * dataset.RasterXSize, y0])
+
+
+@pytest.mark.parametrize("name", ["san_gabriel_mountains_30m", "dallas_flat_lowland_3arcsec",
+                                  "maunga_whau_tiny_nocrs_10m"])
+def test_shades_projected_geographic_and_unreferenced_dems(installed, tmp_path, name):
+    source, output = dem(name), str(tmp_path / "out.tif")
+    _, results = shade({"INPUT": source, "AZIMUTH": 135, "OUTPUT": output}, *installed)
+    assert results["results"]["OUTPUT"] == output
+    shaded, original = gdal.Open(output), gdal.Open(source)
+    assert (shaded.RasterXSize == original.RasterXSize) == (name != "dallas_flat_lowland_3arcsec")
+    np.testing.assert_allclose(bounds(shaded), bounds(original), rtol=0, atol=1e-6)
+    assert shaded.GetRasterBand(1).ReadAsArray().max() > 1
+    if original.GetProjection():
+        assert shaded.GetSpatialRef().IsSame(original.GetSpatialRef())
+    else:
+        assert shaded.GetProjection() == ""
+        assert any("no coordinate reference system" in w for w in results["log"]["warning"])
+
+
+def test_errors_reach_the_shell(installed, tmp_path):
+    done, _ = shade({"INPUT": dem("san_gabriel_mountains_30m"), "BAND": 3, "OUTPUT": str(tmp_path / "out.tif")},
+                    *installed, check=False)
+    assert done.returncode != 0
+    assert "band 3 does not exist" in done.stdout + done.stderr
+    assert os.listdir(tmp_path) == []
+
+
+def test_help_speaks_to_cartographers(installed):
+    done = qgis_process(["help", "neuralhillshade:shade"], *installed)
+    assert "Neural hillshade" in done.stdout and "K max" in done.stdout and "AZIMUTH" in done.stdout
