@@ -39,7 +39,8 @@ def test_shades_projected_geographic_and_unreferenced_dems(installed, tmp_path, 
     _, results = shade({"INPUT": source, "AZIMUTH": 135, "OUTPUT": output}, *installed)
     assert results["results"]["OUTPUT"] == output
     shaded, original = gdal.Open(output), gdal.Open(source)
-    assert (shaded.RasterXSize == original.RasterXSize) == (name != "dallas_flat_lowland_3arcsec")
+    assert shaded.RasterXSize == original.RasterXSize   # geographic: more rows, for square ground cells
+    assert (shaded.RasterYSize == original.RasterYSize) == (name != "dallas_flat_lowland_3arcsec")
     np.testing.assert_allclose(bounds(shaded), bounds(original), rtol=0, atol=1e-6)
     assert shaded.GetRasterBand(1).ReadAsArray().max() > 1
     if original.GetProjection():
