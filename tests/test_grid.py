@@ -88,3 +88,19 @@ def test_output_is_a_tiled_compressed_8_bit_geotiff_with_attribution(san_gabriel
     assert out.GetMetadata("IMAGE_STRUCTURE")["COMPRESSION"] == "DEFLATE"
     assert out.GetMetadataItem("TIFFTAG_COPYRIGHT") == "Neural Hillshade project"
     assert 1 <= shading.min() and shading.max() <= 255
+
+
+def test_adjacent_dems_match_when_they_share_z_min_and_z_max(san_gabriel, tmp_path):
+    """The whole DEM's range on its eastern half gives the tones of the whole; the half's own range does not."""
+    from rasters import crop_dem
+    east = crop_dem(san_gabriel, tmp_path / "east.tif", 597, 0, 600, 643)
+    whole = shade(san_gabriel, tmp_path)[0][0].astype(int)
+
+    def east_half(**options):
+        path = str(tmp_path / "half.tif")
+        shade_dem(east, path, "models/analytic_lambert.onnx", ShadeOptions(**options))
+        return read(path)[0][:, 1:-1].astype(int)   # the cut edges see mirrored context
+
+    shared = east_half(z_min=315.0, z_max=2295.0)
+    assert np.abs(shared - whole[:, 598:-1]).max() <= 1
+    assert np.abs(east_half() - whole[:, 598:-1]).mean() > 3
