@@ -121,7 +121,7 @@ class ShadingWriter:
         os.close(handle)
         self.dataset = gdal.GetDriverByName("GTiff").Create(
             self.partial, grid.width, grid.height, 1, gdal.GDT_Byte,
-            ["TILED=YES", "COMPRESS=DEFLATE", "PREDICTOR=2", "BIGTIFF=IF_SAFER"])
+            ["TILED=YES", "COMPRESS=DEFLATE", "PREDICTOR=2", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS"])
         self.dataset.SetGeoTransform(grid.geotransform)
         if projection:
             self.dataset.SetProjection(projection)

@@ -66,3 +66,12 @@ def sample(read, rows, cols, height, width):
     upper = block[r_lo, c_lo] * (1 - fc) + block[r_lo, c_hi] * fc
     lower = block[r_hi, c_lo] * (1 - fc) + block[r_hi, c_hi] * fc
     return upper * (1 - fr) + lower * fr
+
+
+def sample_axes(read, rows, cols, height, width):
+    """Values at the cells rows x cols (1-D integer vectors), mirrored at the raster's edges: the
+    unturned case, read as one block without per-cell coordinates."""
+    rows, cols = reflect(rows, height), reflect(cols, width)
+    top, left = int(rows.min()), int(cols.min())
+    block = read(top, left, int(rows.max()) - top + 1, int(cols.max()) - left + 1)
+    return block[np.ix_(rows - top, cols - left)]

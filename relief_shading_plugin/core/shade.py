@@ -8,6 +8,7 @@ import math
 import os
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -18,7 +19,7 @@ from .grid import ground_cells, metres_per_cell, native_grid, shading_grid
 from .model import load_model
 from .normalise import check_k_range, check_z_range, normalise_elevation
 from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, resampled
-from .rotation import Rotation, sample
+from .rotation import Rotation, sample, sample_axes
 from .tiling import SIZE_MULTIPLE, TileGeometry
 from .windows import windows
 
@@ -135,14 +136,44 @@ class TileShader:
         self.weights = ramp[:, None] * ramp[None, :]
         self.cache = {}
 
-    def shade(self, ty, tx):
-        t = self.tiles
+    def network_input(self, tile):
+        """The normalised elevations that tile (ty, tx) sees, from the DEM turned onto the lattice."""
+        t, (ty, tx) = self.tiles, tile
         offsets = np.arange(t.input_size) - t.border
-        u, v = np.meshgrid(ty * t.step + offsets, tx * t.step + offsets, indexing="ij")
-        rows, cols = self.rotation.to_grid(u, v)
-        z = sample(self.elevations.read, rows, cols, self.elevations.height, self.elevations.width)
-        x = normalise_elevation(z, *self.z_range, *self.k_range)
-        return self.model.run(x[None, None])[0, 0] * self.weights
+        u, v = ty * t.step + offsets, tx * t.step + offsets
+        size = self.elevations.height, self.elevations.width
+        if self.rotation.identity:   # the lattice is the grid, shifted
+            rows, cols = u - self.rotation.offset[0], v - self.rotation.offset[1]
+            z = sample_axes(self.elevations.read, rows, cols, *size)
+        else:
+            z = sample(self.elevations.read, *self.rotation.to_grid(*np.meshgrid(u, v, indexing="ij")), *size)
+        return normalise_elevation(z, *self.z_range, *self.k_range)[None, None]
+
+    def shade(self, network_input):
+        return self.model.run(network_input)[0, 0] * self.weights
+
+    def inputs(self, schedule):
+        """Network inputs in the order of `schedule`, each prepared while the model shades the one before."""
+        with ThreadPoolExecutor(max_workers=1) as reader:
+            pending = None
+            for tile in schedule:
+                ahead = reader.submit(self.network_input, tile)
+                if pending is not None:
+                    yield pending.result()
+                pending = ahead
+            if pending is not None:
+                yield pending.result()
+
+    def on_grid(self, needed, polygon, window):
+        """The blended shading turned back onto the cells of a window."""
+        u0, v0, values = self.blended(needed, polygon)
+        rows = np.arange(window.row, window.row + window.height)
+        cols = np.arange(window.col, window.col + window.width)
+        if self.rotation.identity:
+            top, left = window.row + self.rotation.offset[0] - u0, window.col + self.rotation.offset[1] - v0
+            return values[top:top + window.height, left:left + window.width]
+        u, v = self.rotation.to_lattice(*np.meshgrid(rows, cols, indexing="ij"))
+        return sample(lambda r, c, h, w: values[r:r + h, c:c + w], u - u0, v - v0, *values.shape)
 
     def blended(self, needed, polygon):
         """Blended shading on the lattice cells around a window; returns (origin u, origin v, values)."""
@@ -231,26 +262,23 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
                 "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
     writer = ShadingWriter(output_path, grid, dataset.GetProjection(), metadata)
     try:
-        done = 0
+        done, inputs = 0, shader.inputs(list(dict.fromkeys(t for _, _, needed in plan for t in needed)))
         for index, (window, polygon, needed) in enumerate(plan):
             for tile in needed:
                 if tile not in shader.cache:
                     if report.cancelled():
                         raise Cancelled()
-                    shader.cache[tile] = shader.shade(*tile)
+                    shader.cache[tile] = shader.shade(next(inputs))
                     done += 1
                     report.progress(done / len(last_use))
-            u0, v0, values = shader.blended(needed, polygon)
-            rows, cols = np.meshgrid(np.arange(window.row, window.row + window.height),
-                                     np.arange(window.col, window.col + window.width), indexing="ij")
-            u, v = rotation.to_lattice(rows, cols)
-            shading = sample(lambda r, c, h, w: values[r:r + h, c:c + w], u - u0, v - v0, *values.shape)
+            shading = shader.on_grid(needed, polygon, window)
             writer.write(window, shading, elevations.valid(window.row, window.col, window.height, window.width))
             for tile in needed:
                 if last_use[tile] == index:
                     del shader.cache[tile]
         writer.commit()
     except BaseException:
+        inputs.close()
         writer.discard()
         raise
     seconds = time.perf_counter() - started
