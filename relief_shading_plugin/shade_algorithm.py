@@ -10,7 +10,7 @@ from qgis.core import (QgsContrastEnhancement, QgsProcessing, QgsProcessingAlgor
 from qgis.PyQt.QtGui import QIcon, QPainter
 
 from .core import Cancelled, Report, ShadeOptions, ShadingError, shade_dem
-from .core.model import shipped_models
+from .core.model import PRECISIONS, shipped_models
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
 
@@ -43,6 +43,8 @@ on the ground). Stay within 10x of the network's training cell size.</dd>
 <dt>Blending (advanced)</dt><dd>Width in cells of the seam where neighbouring tiles cross-fade.</dd>
 <dt>Tile size (advanced)</dt><dd>Input cells of each tile. Empty: large tiles (fastest). The model's own size
 (256) reproduces the tiling of the paper.</dd>
+<dt>Precision (advanced)</dt><dd>"auto" runs the model's int8 version, where it has one and the processor has
+int8 instructions (2-3 times faster, shading within a grey level or two); "float" the full-precision model.</dd>
 </dl>
 <p>Method: Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. (2021),
 Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"""
@@ -146,7 +148,9 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
                 QgsProcessingParameterNumber("BLEND", "Blending width between tiles, cells",
                                              QgsProcessingParameterNumber.Type.Integer, 20, False, 0),
                 _optional_number("TILE_SIZE", "Tile size, input cells (multiple of 32) [empty: large tiles]",
-                                 "256 reproduces the paper's tiling.", 32, None, integer=True)):
+                                 "256 reproduces the paper's tiling.", 32, None, integer=True),
+                QgsProcessingParameterEnum("PRECISION", "Precision", list(PRECISIONS), False, "auto", False,
+                                           True)):
             parameter.setFlags(parameter.flags() | QgsProcessingParameterDefinition.Flag.FlagAdvanced)
             self.addParameter(parameter)
         self.addParameter(QgsProcessingParameterRasterDestination("OUTPUT", "Neural hillshade"))
@@ -182,7 +186,8 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
             z_min=self._number(parameters, "Z_MIN", context), z_max=self._number(parameters, "Z_MAX", context),
             cell_size=self._number(parameters, "CELL_SIZE", context),
             blend=self.parameterAsInt(parameters, "BLEND", context),
-            tile_size=self._number(parameters, "TILE_SIZE", context, integer=True))
+            tile_size=self._number(parameters, "TILE_SIZE", context, integer=True),
+            precision=self.parameterAsEnumString(parameters, "PRECISION", context))
         try:
             result = shade_dem(layer.source(), output, self._model_path(parameters, context), options,
                                FeedbackReport(feedback))

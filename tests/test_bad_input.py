@@ -143,3 +143,16 @@ def test_missing_onnxruntime_names_the_install_command():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "needs the Python package onnxruntime" in done.stdout
     assert f"run: {sys.exec_prefix}/bin/python3 -m pip install --user onnxruntime" in done.stdout
+
+
+def test_int8_sibling_is_used_where_the_cpu_runs_it_faster(tmp_path):
+    from relief_shading_plugin.core.model import fast_int8_cpu, model_file
+    float_model = save(identity_crop(), tmp_path, "shading")
+    with pytest.raises(ShadingError, match="has no int8 version"):
+        model_file(float_model, "int8")
+    assert model_file(float_model, "auto") == float_model
+    int8_model = save(identity_crop(), tmp_path, "shading.int8")
+    assert model_file(float_model, "auto") == (int8_model if fast_int8_cpu() else float_model)
+    assert model_file(float_model, "float") == float_model and model_file(float_model, "int8") == int8_model
+    with pytest.raises(ShadingError, match="is not one of auto, float, int8"):
+        model_file(float_model, "fp16")

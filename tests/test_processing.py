@@ -35,7 +35,7 @@ def test_algorithm_is_registered_with_help(provider):
     assert algorithm.displayName() == "Neural hillshade" and provider.name() == "Neural Hillshade"
     names = [p.name() for p in algorithm.parameterDefinitions()]
     assert names == ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX",
-                     "CELL_SIZE", "BLEND", "TILE_SIZE", "OUTPUT"]
+                     "CELL_SIZE", "BLEND", "TILE_SIZE", "PRECISION", "OUTPUT"]
     assert "analytic_lambert" in algorithm.parameterDefinition("MODEL").options()
     assert "at 0.2" in algorithm.shortHelpString() and "Coarser cells" in algorithm.shortHelpString()
 
@@ -44,7 +44,7 @@ def test_every_parameter(provider, san_gabriel, tmp_path, models):
     output = str(tmp_path / "shading.tif")
     result = run({"INPUT": san_gabriel, "BAND": 1, "MODEL": "analytic_lambert", "MODEL_FILE": models["lambert"],
                   "AZIMUTH": 135, "K_MIN": 0.1, "K_MAX": 0.6, "Z_MIN": 0, "Z_MAX": 3000, "CELL_SIZE": 60,
-                  "BLEND": 10, "TILE_SIZE": 256, "OUTPUT": output})
+                  "BLEND": 10, "TILE_SIZE": 256, "PRECISION": "float", "OUTPUT": output})
     assert result["OUTPUT"] == output
     shading, dataset = read(output)
     assert (dataset.RasterXSize, dataset.RasterYSize) == (598, 322)   # 60 m cells over the same extent

@@ -5,6 +5,7 @@ float32 output N x 1 x h x w, the central crop of the input tile, with shading i
 `metadata_props` describe the model (see REQUIRED_METADATA).
 """
 import os
+import platform
 import sys
 from dataclasses import dataclass
 
@@ -103,6 +104,40 @@ def _read_info(metadata, path, input_shape):
         dynamic_size=not all(isinstance(d, int) for d in input_shape[2:]))
 
 
+INT8_SUFFIX = ".int8.onnx"
+PRECISIONS = ("auto", "float", "int8")
+
+
+def fast_int8_cpu():
+    """Whether the CPU has int8 dot-product instructions (x86 VNNI or AMX, ARM64), where the
+    quantised model runs 2-3x faster than the float one."""
+    if platform.machine().lower() in ("arm64", "aarch64"):
+        return True
+    try:
+        with open("/proc/cpuinfo") as cpuinfo:
+            flags = next((line for line in cpuinfo if line.startswith("flags")), "").split()
+    except OSError:
+        return False
+    return bool({"avx512_vnni", "avx_vnni", "amx_int8"} & set(flags))
+
+
+def model_file(path, precision="auto"):
+    """The file to run: the model, or its int8 sibling (MODEL.int8.onnx) where that is faster."""
+    if precision not in PRECISIONS:
+        raise ShadingError(f"The precision {precision!r} is not one of {', '.join(PRECISIONS)}.")
+    quantised = path[:-len(".onnx")] + INT8_SUFFIX if path.endswith(".onnx") else None
+    if precision == "int8":
+        if not quantised or not os.path.isfile(quantised):
+            raise ShadingError(f"The model {path} has no int8 version ({quantised}); make one with "
+                               "models/quantize_int8.py or choose the float precision.")
+        return quantised
+    if precision == "auto" and quantised and os.path.isfile(quantised) and fast_int8_cpu():
+        onnxruntime = _import_onnxruntime()
+        if "CUDAExecutionProvider" not in execution_providers(onnxruntime):
+            return quantised
+    return path
+
+
 def load_model(path):
     """Open and validate a model; a ShadingError says plainly what does not fit the contract."""
     onnxruntime = _import_onnxruntime()
@@ -146,6 +181,7 @@ def models_folder():
 def shipped_models():
     """{name: path} of the shipped models, the default (trained) model first."""
     folder = models_folder()
-    names = sorted(f[:-5] for f in os.listdir(folder) if f.endswith(".onnx")) if os.path.isdir(folder) else []
+    names = sorted(f[:-5] for f in os.listdir(folder) if f.endswith(".onnx") and not f.endswith(INT8_SUFFIX)) \
+        if os.path.isdir(folder) else []
     names.sort(key=lambda name: name != DEFAULT_MODEL)
     return {name: os.path.join(folder, name + ".onnx") for name in names}

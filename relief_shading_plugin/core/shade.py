@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import ShadingError
 from .grid import ground_cells, metres_per_cell, native_grid, shading_grid
-from .model import load_model
+from .model import load_model, model_file
 from .normalise import check_k_range, check_z_range, normalise_elevation
 from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, resampled
 from .rotation import Rotation, sample, sample_axes
@@ -60,6 +60,7 @@ class ShadeOptions:
     cell_size: Optional[float] = None    # metres; default: the raster's own
     blend: int = 20
     tile_size: Optional[int] = None      # input cells; default: LARGE_TILE where the model allows
+    precision: str = "auto"              # "auto": the int8 model where the CPU runs it faster
     window: int = WINDOW
 
 
@@ -207,7 +208,7 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
         report.warning(message)
 
     dataset = open_elevation(input_path, options.band)
-    model = load_model(model_path)
+    model = load_model(model_file(model_path, options.precision))
     info = model.info
     k_range = (info.k_min if options.k_min is None else options.k_min,
                info.k_max if options.k_max is None else options.k_max)
@@ -217,7 +218,7 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     if options.z_min is not None:
         check_z_range(options.z_min, options.z_max)
     azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
-    report.info(f"Model: {info.name} ({model_path}); trained for light from {info.light_azimuth:g} degrees "
+    report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells.")
 
     native, cells = native_grid(dataset), ground_cells(dataset)
@@ -256,7 +257,7 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     last_use = {tile: i for i, (_, _, needed) in enumerate(plan) for tile in needed}
     shader = TileShader(model, elevations, rotation, tiles, z_range, k_range)
     metadata = {"TIFFTAG_SOFTWARE": "Neural Hillshade", "TIFFTAG_COPYRIGHT": info.attribution,
-                "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",
+                "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_MODEL_FILE": os.path.basename(model.path), "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",
                 "NEURAL_HILLSHADE_K_RANGE": f"{k_range[0]:g} {k_range[1]:g}",
                 "NEURAL_HILLSHADE_Z_RANGE": f"{z_range[0]:.8g} {z_range[1]:.8g}",
                 "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}

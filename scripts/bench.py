@@ -1,0 +1,123 @@
+"""`make bench`: how fast Neural Hillshade shades, beside gdaldem hillshade on the same DEM.
+
+    python scripts/bench.py [--repeat 3] [--size 5000] [--large 20000] [--model NAME]
+
+Builds a SIZE x SIZE DEM from real terrain (../shared/data/dems, resampled), shades it from
+qgis_process (start-up included) and from the core in each mode, runs gdaldem hillshade on it,
+and shades a LARGE x LARGE DEM (a VRT, read window by window) for memory. Each case runs in its
+own process; its peak RSS comes from the kernel. Prints a table and writes out/bench.json.
+"""
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+
+from osgeo import gdal, osr
+
+from qgis_run import PLUGIN, ROOT, qgis_environment
+
+sys.path.insert(0, ROOT)
+from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models  # noqa: E402
+
+OUT = os.path.join(ROOT, "out", "bench")
+SOURCE = os.path.join(ROOT, "..", "shared", "data", "dems", "gabon_tropical_hills_3arcsec.tif")
+CELL = 20.0   # metres: the terrain of 1201 x 1201 3" cells stretched to the bench size
+CORE = ("import sys, time; sys.path.insert(0, {root!r});"
+        "from relief_shading_plugin.core import shade_dem, ShadeOptions;"
+        "from relief_shading_plugin.core.model import shipped_models;"
+        "shade_dem({dem!r}, {out!r}, shipped_models()[{model!r}], ShadeOptions(**{options!r}))")
+
+
+def bench_dem(size, vrt=False):
+    """Real hills and coast of Gabon resampled to size x size cells of 20 m, in UTM 32S."""
+    path = os.path.join(OUT, f"dem{size}." + ("vrt" if vrt else "tif"))
+    if not os.path.exists(path):
+        srs = osr.SpatialReference()
+        srs.ImportFromEPSG(32732)
+        extent = size * CELL
+        gdal.Translate(path, SOURCE, format="VRT" if vrt else "GTiff", width=size, height=size,
+                       resampleAlg="cubic", outputSRS=srs.ExportToWkt(), outputType=gdal.GDT_Float32,
+                       outputBounds=[500000, 9950000, 500000 + extent, 9950000 - extent],
+                       creationOptions=[] if vrt else ["TILED=YES"])
+    return path
+
+
+def measure(command, env=None):
+    """(wall seconds, peak RSS in MB) of a command in its own process."""
+    started = time.perf_counter()
+    process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(process.pid, 0)
+    seconds = time.perf_counter() - started
+    if os.waitstatus_to_exitcode(status):
+        raise RuntimeError(f"{command[:3]} failed: {process.stderr.read().decode()[-2000:]}")
+    return seconds, usage.ru_maxrss / 1024
+
+
+def core_case(dem, model, options):
+    out = os.path.join(OUT, "core.tif")
+    return [sys.executable, "-c", CORE.format(root=ROOT, dem=dem, out=out, model=model, options=options)]
+
+
+def qgis_case(dem, model):
+    return ["qgis_process.bin", "run", "neuralhillshade:shade", "--", f"INPUT={dem}", f"MODEL={model}",
+            f"OUTPUT={os.path.join(OUT, 'qgis.tif')}"]
+
+
+def gdaldem_case(dem):
+    return ["gdaldem", "hillshade", "-q", "-compute_edges", dem, os.path.join(OUT, "gdaldem.tif")]
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--size", type=int, default=5000)
+    parser.add_argument("--large", type=int, default=20000, help="0 skips the memory case")
+    parser.add_argument("--model", default="neural_swisstopo_smr100")
+    args = parser.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    dem = bench_dem(args.size)
+    profile = os.path.join(OUT, "qgis-profile")
+    env = qgis_environment(os.path.join(ROOT, "build"), profile)
+    if not os.path.isdir(profile):
+        os.makedirs(profile)
+        subprocess.run(["qgis_process.bin", "plugins", "enable", PLUGIN], env=env, check=True, capture_output=True)
+    cases = [
+        ("gdaldem hillshade", gdaldem_case(dem), None),
+        ("qgis_process, default (auto precision, large tiles)", qgis_case(dem, args.model), env),
+        ("core, large tiles, float", core_case(dem, args.model, {"precision": "float"}), None),
+        ("core, paper tiles 256/156, float", core_case(dem, args.model, {"precision": "float", "tile_size": 256}), None),
+    ]
+    if os.path.exists(shipped_models()[args.model][:-len(".onnx")] + INT8_SUFFIX):
+        cases.insert(2, ("core, large tiles, int8", core_case(dem, args.model, {"precision": "int8"}), None))
+    rows = []
+    for name, command, case_env in cases:
+        runs = [measure(command, case_env) for _ in range(args.repeat)]
+        rows.append({"mode": name, "cells": args.size ** 2, "seconds": statistics.median(r[0] for r in runs),
+                     "peak_rss_mb": max(r[1] for r in runs), "runs": [r[0] for r in runs]})
+        print(f"  {name}: {rows[-1]['seconds']:.2f} s", file=sys.stderr)
+    if args.large:
+        large = bench_dem(args.large, vrt=True)
+        seconds, rss = measure(core_case(large, args.model, {}))
+        rows.append({"mode": f"core, {args.large} x {args.large} VRT, default", "cells": args.large ** 2,
+                     "seconds": seconds, "peak_rss_mb": rss, "runs": [seconds]})
+    gdaldem = rows[0]["seconds"] / rows[0]["cells"]
+    print(f"\n{'mode':56s}{'cells':>12s}{'seconds':>9s}{'Mcells/s':>10s}{'peak RSS MB':>13s}{'x gdaldem':>11s}")
+    for row in rows:
+        row["mcells_per_s"] = row["cells"] / row["seconds"] / 1e6
+        row["ratio_to_gdaldem"] = row["seconds"] / row["cells"] / gdaldem
+        print(f"{row['mode']:56s}{row['cells']:12,d}{row['seconds']:9.2f}{row['mcells_per_s']:10.2f}"
+              f"{row['peak_rss_mb']:13.0f}{row['ratio_to_gdaldem']:11.1f}")
+    machine = {"date": time.strftime("%Y-%m-%d"), "cpu": platform.processor() or platform.machine(),
+               "cores": os.cpu_count(), "python": platform.python_version(), "model": args.model,
+               "repeat": args.repeat}
+    with open(os.path.join(ROOT, "out", "bench.json"), "w") as f:
+        json.dump({"machine": machine, "rows": rows}, f, indent=2)
+    print(f"\n{machine}\nwrote out/bench.json")
+
+
+if __name__ == "__main__":
+    main()

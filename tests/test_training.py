@@ -1,0 +1,164 @@
+"""Training subproject: data preparation, sampler, network, metrics against the yardstick,
+and the smoke model's export (torch vs onnxruntime, the plugin's loader). No QGIS needed."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+from osgeo import gdal, osr
+
+from relief_shading_plugin.core.errors import ShadingError
+from relief_shading_plugin.core.model import load_model
+from relief_shading_plugin.core.normalise import normalise_elevation
+from relief_shading_plugin.core.tiling import TileGeometry
+from training.config import ROOT, Config
+from training.model import Shader, UNet
+from training.prepare import prepare
+from training.train import Sampler, main, window_sums
+from training.validate import Validator, write_geotiff
+
+SHARED = os.path.join(ROOT, "..", "shared")
+INTERLAKEN = os.path.join(SHARED, "data", "interlaken")
+DEM, RELIEF = os.path.join(INTERLAKEN, "dem_dhm25_25m.tif"), os.path.join(INTERLAKEN, "relief_smr100_5m.tif")
+TRAIN, VALIDATION = Config.train_region, Config.validation_region
+pytestmark = pytest.mark.skipif(not os.path.isdir(INTERLAKEN), reason="../shared/data/interlaken is absent")
+
+
+def write_raster(path, array, origin, cell, epsg=2056, dtype=gdal.GDT_Float32):
+    bands = array.shape[0] if array.ndim == 3 else 1
+    ds = gdal.GetDriverByName("GTiff").Create(str(path), array.shape[-1], array.shape[-2], bands, dtype)
+    ds.SetGeoTransform((origin[0], cell, 0, origin[1], 0, -cell))
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(epsg)
+    ds.SetProjection(srs.ExportToWkt())
+    for i, band in enumerate(array.reshape(bands, *array.shape[-2:])):
+        ds.GetRasterBand(i + 1).WriteArray(band)
+    ds.FlushCache()
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return prepare(DEM, RELIEF, 10.0, TRAIN, VALIDATION)
+
+
+def test_prepare_puts_the_pair_on_one_grid_with_relief_in_0_1(pair):
+    assert pair.dem.shape == pair.relief.shape == (500, 825)
+    assert pair.geotransform == (2628750.0, 10.0, 0.0, 1175000.0, 0.0, -10.0)
+    assert 0.0 <= np.nanmin(pair.relief) and np.nanmax(pair.relief) <= 1.0 and np.nanmax(pair.relief) > 0.9
+    assert pair.masks["train"][:, :625].all() and not pair.masks["train"][:, 625:].any()
+    assert not (pair.masks["train"] & pair.masks["validation"]).any()
+    assert pair.z_range == pytest.approx((559.499, 2005.513), abs=1e-3)   # the whole DEM file
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"relief_origin": (2700000, 1175000)}, "do not overlap"),
+    ({"relief_bands": 3}, "exactly one"),
+    ({"relief_type": gdal.GDT_Int16}, "8-bit"),
+    ({"cell_size": 40.0}, "cells across"),
+    ({"train": (2600000, 1170000, 2635000, 1175000)}, "outside the data"),
+])
+def test_prepare_explains_what_does_not_fit(tmp_path, change, message):
+    dem = write_raster(tmp_path / "dem.tif", np.random.rand(400, 400).astype(np.float32) * 100, (0, 4000), 10.0)
+    relief_array = np.zeros((change.get("relief_bands", 1), 800, 800), np.uint8).squeeze()
+    relief = write_raster(tmp_path / "relief.tif", relief_array, change.get("relief_origin", (0, 4000)), 5.0,
+                          dtype=change.get("relief_type", gdal.GDT_Byte))
+    train = change.get("train", (0, 0, 3000, 4000))
+    if "outside" in message:
+        train = (-1000, 0, 3000, 4000)
+    with pytest.raises(ShadingError, match=message):
+        prepare(dem, relief, change.get("cell_size", 10.0), train, (3000, 0, 4000, 4000))
+
+
+def test_window_sums_match_brute_force():
+    mask = np.random.default_rng(0).random((9, 7)) > 0.3
+    sums = window_sums(mask, 3)
+    assert sums.shape == (7, 5)
+    assert all(sums[r, c] == mask[r:r + 3, c:c + 3].sum() for r in range(7) for c in range(5))
+
+
+def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
+    cfg = Config(flat_tile_rate=0.3, flat_shift_rate=0.3, batch_size=16)
+    sampler = Sampler(pair, TileGeometry(256, 156), cfg, np.random.default_rng(0))
+    assert (sampler.positions[:, 1] + 256 <= 625).all()          # never a validation cell, even as input
+    assert len(sampler.near_flat) and sampler.flat_tone == pytest.approx(0.77, abs=0.05)
+    x, y = sampler.batch()
+    assert x.shape == (16, 1, 256, 256) and y.shape == (16, 1, 156, 156)
+    flat = [i for i in range(16) if x[i].max() == x[i].min()]
+    assert flat and all(torch.all(y[i] == sampler.flat_tone) for i in flat)
+    assert 0.0 <= x.min() and x.max() <= 1.0
+
+
+def test_transposed_tiles_keep_elevation_and_relief_aligned(pair):
+    geometry = TileGeometry(256, 156)
+    plain = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0),
+                    np.random.default_rng(5)).tile()
+    swapped = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1),
+                      np.random.default_rng(5)).tile()
+    assert np.array_equal(plain[0].T, swapped[0]) and np.array_equal(plain[1].T, swapped[1])
+
+
+def test_unet_is_fully_convolutional_and_shader_crops_and_clips():
+    unet = UNet(width=4).eval()
+    rates = [block[-1].p for block in unet.down]
+    assert rates == sorted(rates) and rates[0] > 0                     # dropout everywhere, rising inwards
+    with torch.no_grad():
+        assert unet(torch.rand(2, 1, 256, 320)).shape == (2, 1, 256, 320)
+        out = Shader(unet, 50)(torch.rand(1, 1, 256, 320) * 50)
+    assert out.shape == (1, 1, 156, 220) and out.min() >= 0 and out.max() <= 1
+
+
+def test_validation_figures_agree_with_the_yardstick(pair, tmp_path):
+    validator = Validator(pair, 50)
+    shading = validator.hillshades["gdaldem-multidir"] * 0.8 + 0.1 * validator.manual   # any shading
+    path = str(tmp_path / "strip.tif")
+    write_geotiff(path, shading.astype(np.float32), validator.geotransform, validator.srs_wkt)
+    out = subprocess.run([sys.executable, os.path.join(SHARED, "eval", "interlaken_metrics.py"), path, "--json"],
+                         capture_output=True, text=True, check=True)
+    yardstick = json.loads(out.stdout)
+    ours = validator.evaluate(shading)
+    for key in ("r_relief", "r_detail", "flat_std", "ssim"):
+        assert ours[key] == pytest.approx(yardstick["shading"][key], abs=1e-4)
+        for name, figures in validator.baselines.items():
+            assert figures[key] == pytest.approx(yardstick[name][key], abs=1e-4)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("smoke")
+    main(["--smoke", "--out", str(out)])
+    return out
+
+
+@pytest.mark.slow
+def test_smoke_training_writes_checkpoint_pictures_and_model(smoke):
+    for name in ("checkpoint.pt", "loss.png", "validation.png", "summary.json", "smoke_test.onnx"):
+        assert (smoke / name).is_file(), name
+    summary = json.loads((smoke / "summary.json").read_text())
+    assert summary["steps"] == 6 and np.isfinite(summary["final"]["mse"])
+
+
+@pytest.mark.slow
+def test_exported_model_matches_torch_on_a_real_dem_and_loads_in_the_plugin(smoke):
+    import onnxruntime
+    dem = gdal.Open(os.path.join(SHARED, "data", "dems", "san_gabriel_mountains_30m.tif")).ReadAsArray()
+    tile = dem[100:260, 300:492].astype(np.float64)                     # 160 x 192, multiples of 32
+    x = normalise_elevation(tile, float(dem.min()), float(dem.max()))[None, None]
+    state = torch.load(smoke / "checkpoint.pt", weights_only=False)
+    unet = UNet(state["config"]["width"])
+    unet.load_state_dict(state["ema_model"])
+    with torch.no_grad():
+        expected = Shader(unet, 50).eval()(torch.from_numpy(x)).numpy()
+    session = onnxruntime.InferenceSession(str(smoke / "smoke_test.onnx"), providers=["CPUExecutionProvider"])
+    got = session.run(["shading"], {"elevation": x})[0]
+    assert got.shape == (1, 1, 60, 92)
+    assert np.abs(got - expected).max() <= 1e-4
+    assert expected.std() > 0                                           # a real shading, not a constant
+    model = load_model(str(smoke / "smoke_test.onnx"))
+    meta = model.metadata
+    assert (meta["input_tile_size"], meta["output_tile_size"], meta["cell_size_m"]) == ("160", "60", "10")
+    assert meta["attribution"] == "Source: Federal Office of Topography swisstopo"
+    assert meta["training_steps"] == "6" and meta["width"] == "4" and len(meta["z_range"].split()) == 2
