@@ -88,8 +88,8 @@ def region_geometry(region):
 
 def warp(ds, bounds, cell, srs_wkt, resample):
     out = gdal.Warp("", ds, format="MEM", outputBounds=bounds, xRes=cell, yRes=cell, dstSRS=srs_wkt,
-                    resampleAlg=resample, outputType=gdal.GDT_Float64, dstNodata=NODATA)
-    a = out.ReadAsArray()
+                    resampleAlg=resample, outputType=gdal.GDT_Float32, dstNodata=NODATA)   # as the yardstick
+    a = out.ReadAsArray().astype(np.float64)
     return np.where(a == NODATA, np.nan, a), out.GetGeoTransform()
 
 

@@ -1,0 +1,44 @@
+"""Shade the validation region with an exported model through the plugin's core and score it.
+
+    python -m training.evaluate MODEL.onnx SHADING.tif [--picture PNG] [--config FILE]
+
+Shades the whole training DEM at the model's cell size with `shade_dem` (what the plugin does),
+writes it to SHADING.tif and prints the validation figures beside gdaldem's; the yardstick
+../shared/eval/interlaken_metrics.py SHADING.tif must print the same.
+"""
+import argparse
+
+from osgeo import gdal
+
+from relief_shading_plugin.core import ShadeOptions, load_model, shade_dem
+from training.config import Config
+from training.prepare import prepare, warp
+from training.validate import Validator
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("model")
+    p.add_argument("shading", help="GeoTIFF to write (the whole DEM, shaded)")
+    p.add_argument("--picture", help="PNG of manual | neural | hillshade on the validation region")
+    p.add_argument("--config", help="JSON settings naming the data pair (default: Interlaken)")
+    args = p.parse_args(argv)
+    cfg = Config.load(args.config)
+    model = load_model(args.model)
+    pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
+    validator = Validator(pair, model.info.tiles.border)
+    result = shade_dem(cfg.dem, args.shading, args.model, ShadeOptions(cell_size=model.info.cell_size_m))
+    h, w = validator.manual.shape
+    x0, cell, _, y1, _, _ = validator.geotransform
+    strip, _ = warp(args.shading, (x0, y1 - h * cell, x0 + w * cell, y1), cell, validator.srs_wkt, "average")
+    if gdal.Open(args.shading).GetRasterBand(1).DataType == gdal.GDT_Byte:
+        strip /= 255.0
+    print(f"shaded in {result.seconds:.1f} s, z range {result.z_range}")
+    print(validator.table({model.info.name: validator.evaluate(strip)}))
+    if args.picture:
+        validator.picture(strip, args.picture, f"{model.info.name}: validation region E 2 635 000 - 2 637 000",
+                          model.info.attribution)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,58 @@
+"""Checkpoint -> ONNX model of the plugin's contract: input "elevation" N x 1 x H x W, output
+"shading" = the central crop, clipped to [0, 1]; dynamic N, H, W; metadata as strings.
+
+    python -m training.export CHECKPOINT OUTPUT.onnx
+"""
+import json
+import sys
+
+import onnx
+import torch
+from osgeo import osr
+
+from relief_shading_plugin.core.tiling import TileGeometry
+from training.config import Config
+from training.model import Shader, UNet
+
+
+def crs_name(srs_wkt):
+    srs = osr.SpatialReference(wkt=srs_wkt)
+    srs.AutoIdentifyEPSG()
+    code = srs.GetAuthorityCode(None)
+    return f"EPSG:{code}" if code else srs.GetName()
+
+
+def export(checkpoint_path, onnx_path):
+    state = torch.load(checkpoint_path, weights_only=False)
+    cfg = Config(**state["config"])
+    geometry = TileGeometry(cfg.input_size, cfg.output_size)
+    unet = UNet(cfg.width, cfg.max_dropout)
+    unet.load_state_dict(state["ema_model"])
+    shader = Shader(unet, geometry.border).eval()
+    torch.onnx.export(shader, torch.zeros(1, 1, cfg.input_size, cfg.input_size), onnx_path, dynamo=False,
+                      opset_version=17, input_names=["elevation"], output_names=["shading"],
+                      dynamic_axes={"elevation": {0: "n", 2: "height", 3: "width"},
+                                    "shading": {0: "n", 2: "shaded_height", 3: "shaded_width"}})
+    model = onnx.load(onnx_path)
+    z_min, z_max = state["z_range"]
+    region = cfg.train_region if isinstance(cfg.train_region, str) else " ".join(map(str, cfg.train_region))
+    metadata = {
+        "name": cfg.name, "description": cfg.description,
+        "input_tile_size": cfg.input_size, "output_tile_size": cfg.output_size,
+        "cell_size_m": f"{cfg.cell_size:g}", "light_azimuth": 315, "k_min": 0, "k_max": 1,
+        "attribution": cfg.attribution, "license": cfg.license,
+        "training_region": f"{region} ({crs_name(state['srs_wkt'])})",
+        "training_steps": state["step"], "width": cfg.width,
+        "z_range": f"{z_min:.3f} {z_max:.3f}", "z_min": f"{z_min:.3f}", "z_max": f"{z_max:.3f}",
+        "validation": json.dumps(state["history"]["validation"][-1]) if state["history"]["validation"] else "",
+    }
+    onnx.helper.set_model_props(model, {k: str(v) for k, v in metadata.items()})
+    onnx.checker.check_model(model)
+    onnx.save(model, onnx_path)
+    return onnx_path
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        sys.exit(__doc__)
+    export(sys.argv[1], sys.argv[2])

@@ -1,0 +1,216 @@
+"""Train the U-Net on a DEM + manual relief pair (Jenny et al. 2020, §3.3).
+
+    python -m training.train [--config FILE] [--steps N] [--out DIR] [--resume]
+                             [--dem DEM --relief RELIEF --train-bbox XMIN YMIN XMAX YMAX --val-bbox ...]
+    python -m training.train --smoke --out DIR      # a few steps on a small crop, then export
+
+An "epoch" with random crops is the number of steps whose output tiles would cover the train
+region once. The paper shifts the tiling origin every 25 epochs; random crops shift it at
+every sample, so that augmentation is always on.
+"""
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import time
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+from relief_shading_plugin.core.errors import ShadingError
+from relief_shading_plugin.core.normalise import normalise_elevation
+from relief_shading_plugin.core.tiling import TileGeometry
+from training.config import ROOT, Config
+from training.export import export
+from training.model import Shader, UNet
+from training.prepare import prepare, slope_degrees
+from training.validate import Validator
+
+
+def window_sums(mask, size):
+    """sums[r, c] = mask[r:r + size, c:c + size].sum(), by an integral image."""
+    s = np.pad(mask.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+    return s[size:, size:] - s[:-size, size:] - s[size:, :-size] + s[:-size, :-size]
+
+
+class Sampler:
+    """Random training tiles with the paper's augmentations plus transposition."""
+
+    def __init__(self, pair, geometry, cfg, rng):
+        self.geometry, self.cfg, self.rng = geometry, cfg, rng
+        self.elevation = normalise_elevation(pair.filled_dem(), *pair.z_range)
+        self.target = np.nan_to_num(pair.relief).astype(np.float32)
+        valid = pair.masks["train"] & ~np.isnan(pair.dem) & ~np.isnan(pair.relief)
+        n, o, b = geometry.input_size, geometry.output_size, geometry.border
+        self.positions = np.argwhere(window_sums(valid, n) == n * n)
+        if not len(self.positions):
+            raise ShadingError(f"The train region holds no complete {n} x {n} tile of valid DEM and relief.")
+        flat = valid & (slope_degrees(pair.dem, pair.cell_size) < 2)
+        # near-flat tiles: at least half of the output crop is flat (lakes, plains)
+        flat_share = window_sums(flat, o)[self.positions[:, 0] + b, self.positions[:, 1] + b] / o ** 2
+        self.near_flat = self.positions[flat_share >= 0.5]
+        # the cartographer's grey for flat land, the target of artificial flat tiles
+        self.flat_tone = float(np.median(pair.relief[flat])) if flat.any() else None
+
+    def tile(self):
+        n, o, b = self.geometry.input_size, self.geometry.output_size, self.geometry.border
+        u = self.rng.random()
+        if self.flat_tone is not None and u < self.cfg.flat_tile_rate:
+            x = np.full((n, n), self.rng.random(), np.float32)
+            y = np.full((o, o), self.flat_tone, np.float32)
+        else:
+            shifted = len(self.near_flat) and u < self.cfg.flat_tile_rate + self.cfg.flat_shift_rate
+            pool = self.near_flat if shifted else self.positions
+            r, c = pool[self.rng.integers(len(pool))]
+            x = self.elevation[r:r + n, c:c + n]
+            y = self.target[r + b:r + b + o, c + b:c + b + o]
+            if shifted:   # the same lake or plain at another elevation
+                x = x + np.float32(self.rng.uniform(-x.min(), 1.0 - x.max()))
+        if self.rng.random() < self.cfg.transpose_rate:   # keeps the light in the upper left
+            x, y = x.T, y.T
+        return x, y
+
+    def batch(self):
+        xs, ys = zip(*(self.tile() for _ in range(self.cfg.batch_size)))
+        return torch.from_numpy(np.stack(xs)[:, None].copy()), torch.from_numpy(np.stack(ys)[:, None].copy())
+
+
+def learning_rate(cfg, step):
+    if step < cfg.warmup_steps:
+        return cfg.lr * (step + 1) / cfg.warmup_steps
+    t = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    return cfg.lr_final + 0.5 * (cfg.lr - cfg.lr_final) * (1 + math.cos(math.pi * t))
+
+
+def plot_history(history, path):
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    loss = np.array(history["loss"])
+    k = max(1, len(loss) // 200)
+    smooth = loss[: len(loss) // k * k].reshape(-1, k).mean(1)
+    ax.plot(np.arange(len(smooth)) * k + k, smooth, label="train MSE (central crop)")
+    if history["validation"]:
+        ax.plot([v["step"] for v in history["validation"]], [v["mse"] for v in history["validation"]], "o-",
+                label="validation MSE")
+    ax.set_yscale("log")
+    ax.set_xlabel("step")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def run_network(unet, border):
+    def run(batch):
+        with torch.no_grad():
+            return Shader(unet, border).eval()(torch.from_numpy(batch)).numpy()
+    return run
+
+
+def train(cfg, out, resume=False, log=sys.stderr):
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    os.makedirs(out, exist_ok=True)
+    geometry = TileGeometry(cfg.input_size, cfg.output_size)
+    pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
+    sampler = Sampler(pair, geometry, cfg, rng)
+    validator = Validator(pair, geometry.border)
+    steps_per_epoch = math.ceil(pair.masks["train"].sum() / (cfg.output_size ** 2 * cfg.batch_size))
+    print(f"grid {pair.dem.shape}, {len(sampler.positions)} tile positions, {len(sampler.near_flat)} near-flat, "
+          f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
+
+    model = UNet(cfg.width, cfg.max_dropout)
+    ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
+    optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
+    history, start, train_seconds = {"loss": [], "validation": []}, 0, 0.0
+    checkpoint_path = os.path.join(out, "checkpoint.pt")
+    if resume:
+        state = torch.load(checkpoint_path, weights_only=False)
+        model.load_state_dict(state["model"])
+        ema.load_state_dict(state["ema"])
+        optimiser.load_state_dict(state["optimiser"])
+        history, start, train_seconds = state["history"], state["step"], state["train_seconds"]
+        rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        print(f"resumed at step {start}", file=log)
+
+    for step in range(start, cfg.steps):
+        t0 = time.time()
+        model.train()
+        for group in optimiser.param_groups:
+            group["lr"] = learning_rate(cfg, step)
+        x, y = sampler.batch()
+        loss = torch.nn.functional.mse_loss(geometry.crop(model(x)), y)   # central crop only
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+        ema.update_parameters(model)
+        history["loss"].append(loss.item())
+        train_seconds += time.time() - t0
+        done = step + 1
+        if done % 10 == 0 or done == cfg.steps:
+            rate = (done - start) / max(train_seconds - (state["train_seconds"] if resume else 0.0), 1e-9)
+            left = (cfg.steps - done) / rate
+            print(f"step {done}/{cfg.steps} epoch {done // steps_per_epoch} loss {np.mean(history['loss'][-10:]):.5f} "
+                  f"lr {learning_rate(cfg, step):.2e} {rate:.2f} steps/s, {left / 60:.1f} min left", file=log, flush=True)
+        if done % cfg.validate_every == 0 or done == cfg.steps:
+            shading = validator.strip(run_network(ema.module, geometry.border))
+            result = {"step": done, **validator.evaluate(shading)}
+            history["validation"].append(result)
+            print(validator.table({f"neural@{done}": result}), file=log, flush=True)
+            validator.picture(shading, os.path.join(out, f"validation_{done:06d}.png"),
+                              f"{cfg.name}, step {done}, width {cfg.width}", cfg.attribution)
+            plot_history(history, os.path.join(out, "loss.png"))
+            torch.save({"model": model.state_dict(), "ema": ema.state_dict(), "ema_model": ema.module.state_dict(),
+                        "optimiser": optimiser.state_dict(), "history": history, "step": done,
+                        "train_seconds": train_seconds, "rng": rng.bit_generator.state,
+                        "torch_rng": torch.get_rng_state(), "config": cfg.to_dict(), "z_range": pair.z_range,
+                        "srs_wkt": pair.srs_wkt, "baselines": validator.baselines},
+                       checkpoint_path + ".tmp")
+            os.replace(checkpoint_path + ".tmp", checkpoint_path)
+    summary = {"steps": cfg.steps, "train_seconds": round(train_seconds, 1),
+               "steps_per_second": round(cfg.steps / train_seconds, 3) if train_seconds else None,
+               "final": history["validation"][-1] if history["validation"] else None,
+               "baselines": validator.baselines}
+    with open(os.path.join(out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=1)
+    print(json.dumps(summary), file=log)
+    return checkpoint_path
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--config", help="JSON file overriding settings of training/config.py")
+    p.add_argument("--steps", type=int)
+    p.add_argument("--dem")
+    p.add_argument("--relief")
+    p.add_argument("--train-bbox", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"))
+    p.add_argument("--val-bbox", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"))
+    p.add_argument("--cell-size", type=float)
+    p.add_argument("--out", help="run folder (default training/runs/NAME)")
+    p.add_argument("--export", help="ONNX file to write at the end (default OUT/NAME.onnx)")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    p.add_argument("--smoke", action="store_true", help="a few steps on a small crop with a tiny width")
+    args = p.parse_args(argv)
+    config = args.config or (os.path.join(ROOT, "training", "configs", "smoke.json") if args.smoke else None)
+    cfg = Config.load(config, steps=args.steps, dem=args.dem, relief=args.relief, train_region=args.train_bbox,
+                      validation_region=args.val_bbox, cell_size=args.cell_size)
+    out = args.out or os.path.join(ROOT, "training", "runs", cfg.name)
+    try:
+        checkpoint = train(cfg, out, args.resume)
+        onnx_path = args.export or os.path.join(out, cfg.name + ".onnx")
+        export(checkpoint, onnx_path)
+    except ShadingError as e:
+        sys.exit(f"error: {e}")
+    shutil.copy(os.path.join(out, f"validation_{cfg.steps:06d}.png"), os.path.join(out, "validation.png"))
+    print(f"exported {onnx_path}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
