@@ -199,6 +199,54 @@ def shade_dem(input_path, output_path, model_path, options=None, report=None):
         return _shade(input_path, output_path, model_path, options, report, workdir)
 
 
+def _light_and_range(info, options):
+    """Azimuth and relative elevation range: the user's, or the model's defaults; checked."""
+    k_range = (info.k_min if options.k_min is None else options.k_min,
+               info.k_max if options.k_max is None else options.k_max)
+    check_k_range(*k_range)
+    if (options.z_min is None) != (options.z_max is None):
+        raise ShadingError("Give both Z_MIN and Z_MAX, or neither (then the raster's own range is used).")
+    if options.z_min is not None:
+        check_z_range(options.z_min, options.z_max)
+    return (info.light_azimuth if options.azimuth is None else options.azimuth), k_range
+
+
+def _cell_size_warning(cells, cell_m, info):
+    if cells.crs_kind == "none":
+        return ("The raster has no coordinate reference system: its cell size cannot be checked against the "
+                f"model's {info.cell_size_m:g} m; its cells are taken to be square. Assign a CRS to be sure.")
+    ratio = cell_m / info.cell_size_m
+    if ratio > CELL_SIZE_WARNING_RATIO or ratio < 1 / CELL_SIZE_WARNING_RATIO:
+        return (f"The shading cells of {cell_m:.4g} m are more than {CELL_SIZE_WARNING_RATIO} times "
+                f"{'coarser' if ratio > 1 else 'finer'} than the model's training cells of "
+                f"{info.cell_size_m:g} m; expect a poor shading. Set CELL_SIZE closer to it.")
+    return None
+
+
+def _shade_windows(plan, shader, elevations, writer, report):
+    """The block loop: shade the tiles each window needs, write the window, forget spent tiles."""
+    last_use = {tile: i for i, (_, _, needed) in enumerate(plan) for tile in needed}
+    inputs = shader.inputs(list(last_use))   # dicts keep the order of first need
+    shaded = 0
+    try:
+        for index, (window, polygon, needed) in enumerate(plan):
+            for tile in needed:
+                if tile not in shader.cache:
+                    if report.cancelled():
+                        raise Cancelled()
+                    shader.cache[tile] = shader.shade(next(inputs))
+                    shaded += 1
+                    report.progress(shaded / len(last_use))
+            shading = shader.on_grid(needed, polygon, window)
+            writer.write(window, shading, elevations.valid(window.row, window.col, window.height, window.width))
+            for tile in needed:
+                if last_use[tile] == index:
+                    del shader.cache[tile]
+    finally:
+        inputs.close()
+    return len(last_use)
+
+
 def _shade(input_path, output_path, model_path, options, report, workdir):
     started = time.perf_counter()
     warnings = []
@@ -210,29 +258,15 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     dataset = open_elevation(input_path, options.band)
     model = load_model(model_file(model_path, options.precision))
     info = model.info
-    k_range = (info.k_min if options.k_min is None else options.k_min,
-               info.k_max if options.k_max is None else options.k_max)
-    check_k_range(*k_range)
-    if (options.z_min is None) != (options.z_max is None):
-        raise ShadingError("Give both Z_MIN and Z_MAX, or neither (then the raster's own range is used).")
-    if options.z_min is not None:
-        check_z_range(options.z_min, options.z_max)
-    azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
+    azimuth, k_range = _light_and_range(info, options)
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells.")
 
     native, cells = native_grid(dataset), ground_cells(dataset)
     grid = shading_grid(native, cells, options.cell_size)
     cell_m = metres_per_cell(grid, native, cells)
-    if cells.crs_kind == "none":
-        warn("The raster has no coordinate reference system: its cell size cannot be checked against the "
-             f"model's {info.cell_size_m:g} m; its cells are taken to be square. Assign a CRS to be sure.")
-    else:
-        ratio = cell_m / info.cell_size_m
-        if ratio > CELL_SIZE_WARNING_RATIO or ratio < 1 / CELL_SIZE_WARNING_RATIO:
-            warn(f"The shading cells of {cell_m:.4g} m are more than {CELL_SIZE_WARNING_RATIO} times "
-                 f"{'coarser' if ratio > 1 else 'finer'} than the model's training cells of "
-                 f"{info.cell_size_m:g} m; expect a poor shading. Set CELL_SIZE closer to it.")
+    if _cell_size_warning(cells, cell_m, info):
+        warn(_cell_size_warning(cells, cell_m, info))
     report.info(f"Cells: {cells.x_m:.4g} x {cells.y_m:.4g} m ({cells.crs_kind} CRS); shading on "
                 f"{grid.width} x {grid.height} cells of {cell_m:.4g} m.")
 
@@ -254,34 +288,20 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
 
     plan = [(w, lattice_polygon(rotation, w)) for w in windows(grid.height, grid.width, options.window)]
     plan = [(w, polygon, tiles_for_window(tiles, polygon)) for w, polygon in plan]
-    last_use = {tile: i for i, (_, _, needed) in enumerate(plan) for tile in needed}
-    shader = TileShader(model, elevations, rotation, tiles, z_range, k_range)
     metadata = {"TIFFTAG_SOFTWARE": "Neural Hillshade", "TIFFTAG_COPYRIGHT": info.attribution,
-                "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_MODEL_FILE": os.path.basename(model.path), "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",
+                "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_MODEL_FILE": os.path.basename(model.path),
+                "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",
                 "NEURAL_HILLSHADE_K_RANGE": f"{k_range[0]:g} {k_range[1]:g}",
                 "NEURAL_HILLSHADE_Z_RANGE": f"{z_range[0]:.8g} {z_range[1]:.8g}",
                 "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
     writer = ShadingWriter(output_path, grid, dataset.GetProjection(), metadata)
     try:
-        done, inputs = 0, shader.inputs(list(dict.fromkeys(t for _, _, needed in plan for t in needed)))
-        for index, (window, polygon, needed) in enumerate(plan):
-            for tile in needed:
-                if tile not in shader.cache:
-                    if report.cancelled():
-                        raise Cancelled()
-                    shader.cache[tile] = shader.shade(next(inputs))
-                    done += 1
-                    report.progress(done / len(last_use))
-            shading = shader.on_grid(needed, polygon, window)
-            writer.write(window, shading, elevations.valid(window.row, window.col, window.height, window.width))
-            for tile in needed:
-                if last_use[tile] == index:
-                    del shader.cache[tile]
+        tile_count = _shade_windows(plan, TileShader(model, elevations, rotation, tiles, z_range, k_range),
+                                    elevations, writer, report)
         writer.commit()
     except BaseException:
-        inputs.close()
         writer.discard()
         raise
     seconds = time.perf_counter() - started
-    report.info(f"Shaded {len(last_use)} tiles in {seconds:.2f} s; wrote {writer.path}.")
+    report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s; wrote {writer.path}.")
     return ShadeResult(writer.path, info.name, azimuth, k_range, z_range, cell_m, seconds, warnings)
