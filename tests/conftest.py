@@ -1,12 +1,16 @@
 import os
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from onnx_graphs import identity_crop, lambert_model, save
 from rasters import dem
 
 os.environ.setdefault("PROJ_DATA", "/usr/share/proj")
 os.environ["GDAL_PAM_ENABLED"] = "NO"   # never write .aux.xml beside the read-only shared data
+# a shared, busy machine: judge properties, not how fast examples are drawn
+settings.register_profile("shared_machine", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("shared_machine")
 
 
 @pytest.fixture(scope="session")
