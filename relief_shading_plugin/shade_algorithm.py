@@ -1,7 +1,7 @@
 """The Processing algorithm "Neural hillshade": a thin adapter from parameters to core.shade_dem."""
 import os
 
-from qgis.core import (QgsContrastEnhancement, QgsProcessing, QgsProcessingAlgorithm,
+from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessing, QgsProcessingAlgorithm,
                        QgsProcessingException, QgsProcessingLayerPostProcessorInterface,
                        QgsProcessingParameterBand, QgsProcessingParameterDefinition,
                        QgsProcessingParameterEnum, QgsProcessingParameterFile,
@@ -13,6 +13,14 @@ from .core import Cancelled, Report, ShadeOptions, ShadingError, shade_dem
 from .core.model import PRECISIONS, shipped_models
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
+
+# QGIS 3.36 moved these enums to Qgis and QGIS 4 drops the old names: take whichever this QGIS has
+if hasattr(Qgis, "ProcessingNumberParameterType"):
+    INTEGER, DOUBLE = Qgis.ProcessingNumberParameterType.Integer, Qgis.ProcessingNumberParameterType.Double
+    ADVANCED = Qgis.ProcessingParameterFlag.Advanced
+else:
+    INTEGER, DOUBLE = QgsProcessingParameterNumber.Type.Integer, QgsProcessingParameterNumber.Type.Double
+    ADVANCED = QgsProcessingParameterDefinition.Flag.FlagAdvanced
 
 HELP = """<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on
 hand-drawn shading generalises the terrain, turns the light locally to model each landform and gives
@@ -84,8 +92,7 @@ class FeedbackReport(Report):
 
 
 def _optional_number(name, description, help_text, minimum=None, maximum=None, integer=False):
-    kind = QgsProcessingParameterNumber.Type.Integer if integer else QgsProcessingParameterNumber.Type.Double
-    parameter = QgsProcessingParameterNumber(name, description, kind, None, True)
+    parameter = QgsProcessingParameterNumber(name, description, INTEGER if integer else DOUBLE, None, True)
     if minimum is not None:
         parameter.setMinimum(minimum)
     if maximum is not None:
@@ -145,13 +152,12 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         self.addParameter(_optional_number("CELL_SIZE", "Cell size in metres [empty: the DEM's own]",
                                            "Coarser cells generalise the shading."))
         for parameter in (
-                QgsProcessingParameterNumber("BLEND", "Blending width between tiles, cells",
-                                             QgsProcessingParameterNumber.Type.Integer, 20, False, 0),
+                QgsProcessingParameterNumber("BLEND", "Blending width between tiles, cells", INTEGER, 20, False, 0),
                 _optional_number("TILE_SIZE", "Tile size, input cells (multiple of 32) [empty: large tiles]",
                                  "256 reproduces the paper's tiling.", 32, None, integer=True),
                 QgsProcessingParameterEnum("PRECISION", "Precision", list(PRECISIONS), False, "auto", False,
                                            True)):
-            parameter.setFlags(parameter.flags() | QgsProcessingParameterDefinition.Flag.FlagAdvanced)
+            parameter.setFlags(parameter.flags() | ADVANCED)
             self.addParameter(parameter)
         self.addParameter(QgsProcessingParameterRasterDestination("OUTPUT", "Neural hillshade"))
 
