@@ -11,7 +11,7 @@ export QT_QPA_PLATFORM := offscreen
 
 DEM ?=
 ARGS ?=
-CONFIG ?= training/configs/interlaken.json
+CONFIG ?=
 STEPS ?=
 
 .PHONY: setup test shade package models train train-smoke bench clean
@@ -47,7 +47,7 @@ shade: setup package
 	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)
 
 train: setup
-	$(PYTHON) -m training.train --config $(CONFIG) $(if $(STEPS),--steps $(STEPS))
+	$(PYTHON) -m training.train $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) --out training/runs/interlaken
 
 train-smoke: setup
 	$(PYTHON) -m training.train --smoke --out out/train-smoke
