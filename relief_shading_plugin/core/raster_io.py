@@ -116,10 +116,10 @@ class ShadingWriter:
             raise ShadingError(f"The output folder {folder} does not exist or is not writable; choose "
                                "another output file.")
         self.path = path
-        # DEFLATE level 1: twice as fast as the default level, files 2 % larger
         handle, self.partial = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".",
                                                 suffix=".partial.tif", dir=folder)
         os.close(handle)
+        # DEFLATE level 1: twice as fast as the default level, files 2 % larger
         self.dataset = gdal.GetDriverByName("GTiff").Create(
             self.partial, grid.width, grid.height, 1, gdal.GDT_Byte,
             ["TILED=YES", "COMPRESS=DEFLATE", "ZLEVEL=1", "PREDICTOR=2", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS"])
