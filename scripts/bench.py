@@ -1,6 +1,6 @@
 """`make bench`: how fast Neural Hillshade shades, beside gdaldem hillshade on the same DEM.
 
-    python scripts/bench.py [--repeat 3] [--size 5000] [--large 20000] [--model NAME]
+    python scripts/bench.py [--repeat 3] [--size 5000] [--large 20000] [--model NAME | --model-file PATH]
 
 Builds a SIZE x SIZE DEM from real terrain (../shared/data/dems, resampled), shades it from
 qgis_process (start-up included) and from the core in each mode, runs gdaldem hillshade on it,
@@ -28,8 +28,7 @@ SOURCE = os.path.join(ROOT, "..", "shared", "data", "dems", "gabon_tropical_hill
 CELL = 20.0   # metres: the terrain of 1201 x 1201 3" cells stretched to the bench size
 CORE = ("import sys, time; sys.path.insert(0, {root!r});"
         "from relief_shading_plugin.core import shade_dem, ShadeOptions;"
-        "from relief_shading_plugin.core.model import shipped_models;"
-        "shade_dem({dem!r}, {out!r}, shipped_models()[{model!r}], ShadeOptions(**{options!r}))")
+        "shade_dem({dem!r}, {out!r}, {model!r}, ShadeOptions(**{options!r}))")
 
 
 def bench_dem(size, vrt=False):
@@ -63,7 +62,7 @@ def core_case(dem, model, options):
 
 
 def qgis_case(dem, model):
-    return ["qgis_process.bin", "run", "neuralhillshade:shade", "--", f"INPUT={dem}", f"MODEL={model}",
+    return ["qgis_process.bin", "run", "neuralhillshade:shade", "--", f"INPUT={dem}", f"MODEL_FILE={model}",
             f"OUTPUT={os.path.join(OUT, 'qgis.tif')}"]
 
 
@@ -76,8 +75,10 @@ def main():
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--size", type=int, default=5000)
     parser.add_argument("--large", type=int, default=20000, help="0 skips the memory case")
-    parser.add_argument("--model", default="neural_swisstopo_smr100")
+    parser.add_argument("--model", default="neural_swisstopo_smr100", help="a shipped model")
+    parser.add_argument("--model-file", help="any model file, instead of a shipped one")
     args = parser.parse_args()
+    model = args.model_file or shipped_models()[args.model]
     os.makedirs(OUT, exist_ok=True)
     dem = bench_dem(args.size)
     profile = os.path.join(OUT, "qgis-profile")
@@ -87,12 +88,12 @@ def main():
         subprocess.run(["qgis_process.bin", "plugins", "enable", PLUGIN], env=env, check=True, capture_output=True)
     cases = [
         ("gdaldem hillshade", gdaldem_case(dem), None),
-        ("qgis_process, default (auto precision, large tiles)", qgis_case(dem, args.model), env),
-        ("core, large tiles, float", core_case(dem, args.model, {"precision": "float"}), None),
-        ("core, paper tiles 256/156, float", core_case(dem, args.model, {"precision": "float", "tile_size": 256}), None),
+        ("qgis_process, default (auto precision, large tiles)", qgis_case(dem, model), env),
+        ("core, large tiles, float", core_case(dem, model, {"precision": "float"}), None),
+        ("core, paper tiles 256/156, float", core_case(dem, model, {"precision": "float", "tile_size": 256}), None),
     ]
-    if os.path.exists(shipped_models()[args.model][:-len(".onnx")] + INT8_SUFFIX):
-        cases.insert(2, ("core, large tiles, int8", core_case(dem, args.model, {"precision": "int8"}), None))
+    if os.path.exists(model[:-len(".onnx")] + INT8_SUFFIX):
+        cases.insert(2, ("core, large tiles, int8", core_case(dem, model, {"precision": "int8"}), None))
     rows = []
     for name, command, case_env in cases:
         runs = [measure(command, case_env) for _ in range(args.repeat)]
@@ -101,7 +102,7 @@ def main():
         print(f"  {name}: {rows[-1]['seconds']:.2f} s", file=sys.stderr)
     if args.large:
         large = bench_dem(args.large, vrt=True)
-        seconds, rss = measure(core_case(large, args.model, {}))
+        seconds, rss = measure(core_case(large, model, {}))
         rows.append({"mode": f"core, {args.large} x {args.large} VRT, default", "cells": args.large ** 2,
                      "seconds": seconds, "peak_rss_mb": rss, "runs": [seconds]})
     gdaldem = rows[0]["seconds"] / rows[0]["cells"]
@@ -112,7 +113,7 @@ def main():
         print(f"{row['mode']:56s}{row['cells']:12,d}{row['seconds']:9.2f}{row['mcells_per_s']:10.2f}"
               f"{row['peak_rss_mb']:13.0f}{row['ratio_to_gdaldem']:11.1f}")
     machine = {"date": time.strftime("%Y-%m-%d"), "cpu": platform.processor() or platform.machine(),
-               "cores": os.cpu_count(), "python": platform.python_version(), "model": args.model,
+               "cores": os.cpu_count(), "python": platform.python_version(), "model": os.path.basename(model),
                "repeat": args.repeat}
     with open(os.path.join(ROOT, "out", "bench.json"), "w") as f:
         json.dump({"machine": machine, "rows": rows}, f, indent=2)

@@ -142,7 +142,8 @@ def test_missing_onnxruntime_names_the_install_command():
             "except ShadingError as error:\n    print(error)\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "needs the Python package onnxruntime" in done.stdout
-    assert f"run: {sys.exec_prefix}/bin/python3 -m pip install --user onnxruntime" in done.stdout
+    assert f"run: {sys.exec_prefix}/bin/python3 -m pip install" in done.stdout
+    assert f"onnxruntime numpy=={np.__version__}" in done.stdout
 
 
 def test_int8_sibling_is_used_where_the_cpu_runs_it_faster(tmp_path):

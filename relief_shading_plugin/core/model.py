@@ -7,6 +7,7 @@ float32 output N x 1 x h x w, the central crop of the input tile, with shading i
 import os
 import platform
 import sys
+import sysconfig
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,11 +21,16 @@ REQUIRED_METADATA = ("name", "description", "input_tile_size", "output_tile_size
 
 
 def onnxruntime_install_hint():
-    """The exact command that installs onnxruntime for the Python this code runs in."""
+    """The exact command that installs onnxruntime for the Python this code runs in, holding numpy
+    at its version (numpy 2 breaks GDAL and QGIS built against numpy 1)."""
+    packages = f"onnxruntime numpy=={np.__version__}"
     if sys.platform == "win32":
-        return "open the OSGeo4W Shell and run: python -m pip install onnxruntime"
+        return f"open the OSGeo4W Shell and run: python -m pip install {packages}"
     python = os.path.join(sys.exec_prefix, "bin", "python3")
-    return f"run: {python} -m pip install --user onnxruntime"
+    if sys.prefix != sys.base_prefix:   # a virtual environment
+        return f"run: {python} -m pip install {packages}"
+    managed = os.path.exists(os.path.join(sysconfig.get_path("stdlib"), "EXTERNALLY-MANAGED"))
+    return f"run: {python} -m pip install --user {'--break-system-packages ' if managed else ''}{packages}"
 
 
 def _import_onnxruntime():
