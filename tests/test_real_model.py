@@ -1,0 +1,62 @@
+"""The shipped network on every real DEM: large tiles against the paper's tiling, int8 against float."""
+import glob
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from skimage.metrics import structural_similarity
+
+from rasters import DEMS, read
+from relief_shading_plugin.core import ShadeOptions, shade_dem
+from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models
+from relief_shading_plugin.core.shade import SAMPLING_MARGIN
+
+NETWORK = shipped_models().get("neural_swisstopo_smr100")
+DEM_FILES = sorted(glob.glob(os.path.join(DEMS, "*.tif")))
+pytestmark = pytest.mark.skipif(NETWORK is None or not DEM_FILES, reason="needs the trained model and shared data")
+
+
+def shade(dem, tmp_path, name, **options):
+    path = str(tmp_path / f"{name}.tif")
+    shade_dem(dem, path, NETWORK, ShadeOptions(**options))
+    return read(path)[0].astype(float)
+
+
+def seam_ratio(shading, tile_size, blend=20):
+    """Mean step between neighbouring columns inside the paper tiles' blending zones over the mean
+    step elsewhere: a seam makes the steps across it larger."""
+    step = tile_size - 100 - blend   # output tile minus blend, border 50
+    steps = np.abs(np.diff(shading, axis=1)).mean(axis=0)
+    lattice = np.arange(steps.size) + blend + SAMPLING_MARGIN
+    in_zone = (lattice % step) < blend
+    return steps[in_zone].mean() / steps[~in_zone].mean()
+
+
+@pytest.mark.parametrize("dem", DEM_FILES, ids=[os.path.basename(f)[:-4] for f in DEM_FILES])
+def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
+    paper = shade(dem, tmp_path, "paper", tile_size=256, precision="float")
+    large = shade(dem, tmp_path, "large", precision="float")
+    valid = paper > 0
+    assert np.abs(paper - large)[valid].mean() <= 2.0
+    if paper.shape[1] > 400:
+        assert seam_ratio(paper, 256) < 1.1 and seam_ratio(large, 256) < 1.1
+
+
+@pytest.mark.skipif(NETWORK is None or not os.path.exists(NETWORK[:-5] + INT8_SUFFIX), reason="no int8 model")
+@pytest.mark.parametrize("dem", DEM_FILES, ids=[os.path.basename(f)[:-4] for f in DEM_FILES])
+def test_int8_model_holds_the_quality_of_the_float_model(dem, tmp_path):
+    exact = shade(dem, tmp_path, "float", precision="float")
+    fast = shade(dem, tmp_path, "int8", precision="int8")
+    assert structural_similarity(exact, fast, data_range=255) >= 0.99
+
+
+def test_network_lights_from_the_azimuth(tmp_path):
+    dem = os.path.join(DEMS, "san_gabriel_mountains_30m.tif")
+    neural = shade(dem, tmp_path, "neural", azimuth=135).ravel()
+    correlation = {}
+    for azimuth in (135, 315):
+        subprocess.run(["gdaldem", "hillshade", "-q", "-compute_edges", "-az", str(azimuth), dem,
+                        str(tmp_path / "h.tif")], check=True)
+        correlation[azimuth] = np.corrcoef(neural, read(tmp_path / "h.tif")[0].ravel())[0, 1]
+    assert correlation[135] > 0.6 and correlation[315] < -0.3, correlation
