@@ -171,7 +171,7 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         return self.models[self.parameterAsEnumString(parameters, "MODEL", context)]
 
     def _number(self, parameters, name, context, integer=False):
-        if parameters.get(name) is None or parameters.get(name) == "":
+        if parameters.get(name) in (None, ""):   # also QGIS's NULL, which equals None
             return None
         read = self.parameterAsInt if integer else self.parameterAsDouble
         return read(parameters, name, context)

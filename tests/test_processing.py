@@ -56,8 +56,10 @@ def test_every_parameter(provider, san_gabriel, tmp_path, models):
 
 
 def test_defaults_come_from_the_model(provider, san_gabriel, tmp_path):
+    """Unset optional values, as absent keys or as the NULL a graphical model passes, take the defaults."""
+    from qgis.core import NULL
     output = str(tmp_path / "shading.tif")
-    run({"INPUT": san_gabriel, "OUTPUT": output})
+    run({"INPUT": san_gabriel, "AZIMUTH": NULL, "K_MIN": NULL, "OUTPUT": output})
     metadata = gdal.Open(output).GetMetadata()
     assert metadata["NEURAL_HILLSHADE_AZIMUTH"] == "315" and metadata["NEURAL_HILLSHADE_K_RANGE"] == "0 1"
 
