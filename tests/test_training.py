@@ -82,10 +82,10 @@ def test_window_sums_match_brute_force():
 
 def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
     cfg = Config(flat_tile_rate=0.3, flat_shift_rate=0.3, batch_size=16)
-    sampler = Sampler(pair, TileGeometry(256, 156), cfg, np.random.default_rng(0))
+    sampler = Sampler(pair, TileGeometry(256, 156), cfg)
     assert (sampler.positions[:, 1] + 256 <= 625).all()          # never a validation cell, even as input
     assert len(sampler.near_flat) and sampler.flat_tone == pytest.approx(0.77, abs=0.05)
-    x, y = sampler.batch()
+    x, y = sampler.batch(np.random.default_rng(0))
     assert x.shape == (16, 1, 256, 256) and y.shape == (16, 1, 156, 156)
     flat = [i for i in range(16) if x[i].max() == x[i].min()]
     assert flat and all(torch.all(y[i] == sampler.flat_tone) for i in flat)
@@ -94,10 +94,10 @@ def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
 
 def test_transposed_tiles_keep_elevation_and_relief_aligned(pair):
     geometry = TileGeometry(256, 156)
-    plain = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0),
-                    np.random.default_rng(5)).tile()
-    swapped = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1),
-                      np.random.default_rng(5)).tile()
+    plain = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0)
+                    ).tile(np.random.default_rng(5))
+    swapped = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1)
+                      ).tile(np.random.default_rng(5))
     assert np.array_equal(plain[0].T, swapped[0]) and np.array_equal(plain[1].T, swapped[1])
 
 

@@ -20,7 +20,7 @@ class Config:
     width: int = 8                 # filters of the first level
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
-    steps: int = 3000
+    steps: int = 2500
     lr: float = 1e-3
     lr_final: float = 1e-5         # cosine decay after warm-up (deviation: the paper keeps 1e-3)
     warmup_steps: int = 100

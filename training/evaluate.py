@@ -1,6 +1,6 @@
 """Shade the validation region with an exported model through the plugin's core and score it.
 
-    python -m training.evaluate MODEL.onnx SHADING.tif [--picture PNG] [--config FILE]
+    python -m training.evaluate MODEL.onnx SHADING.tif [--picture PNG] [--tile-size 256] [--config FILE]
 
 Shades the whole training DEM at the model's cell size with `shade_dem` (what the plugin does),
 writes it to SHADING.tif and prints the validation figures beside gdaldem's; the yardstick
@@ -8,6 +8,7 @@ writes it to SHADING.tif and prints the validation figures beside gdaldem's; the
 """
 import argparse
 
+import numpy as np
 from osgeo import gdal
 
 from relief_shading_plugin.core import ShadeOptions, load_model, shade_dem
@@ -22,17 +23,20 @@ def main(argv=None):
     p.add_argument("shading", help="GeoTIFF to write (the whole DEM, shaded)")
     p.add_argument("--picture", help="PNG of manual | neural | hillshade on the validation region")
     p.add_argument("--config", help="JSON settings naming the data pair (default: Interlaken)")
+    p.add_argument("--tile-size", type=int, help="input tile of the core (default: its large windows; 256: the paper's)")
     args = p.parse_args(argv)
     cfg = Config.load(args.config)
     model = load_model(args.model)
     pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
     validator = Validator(pair, model.info.tiles.border)
-    result = shade_dem(cfg.dem, args.shading, args.model, ShadeOptions(cell_size=model.info.cell_size_m))
+    options = ShadeOptions(cell_size=model.info.cell_size_m, tile_size=args.tile_size, precision="float")
+    result = shade_dem(cfg.dem, args.shading, args.model, options)
     h, w = validator.manual.shape
     x0, cell, _, y1, _, _ = validator.geotransform
     strip, _ = warp(args.shading, (x0, y1 - h * cell, x0 + w * cell, y1), cell, validator.srs_wkt, "average")
     if gdal.Open(args.shading).GetRasterBand(1).DataType == gdal.GDT_Byte:
         strip /= 255.0
+    strip = np.nan_to_num(strip, nan=0.0)   # cells without DEM (the strip's last row) count as 0, as in the yardstick
     print(f"shaded in {result.seconds:.1f} s, z range {result.z_range}")
     print(validator.table({model.info.name: validator.evaluate(strip)}))
     if args.picture:

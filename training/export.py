@@ -1,10 +1,11 @@
 """Checkpoint -> ONNX model of the plugin's contract: input "elevation" N x 1 x H x W, output
 "shading" = the central crop, clipped to [0, 1]; dynamic N, H, W; metadata as strings.
 
-    python -m training.export CHECKPOINT OUTPUT.onnx
+    python -m training.export CHECKPOINT OUTPUT.onnx [--raw]
+
+The averaged (EMA) weights by default; --raw exports the optimiser's last weights instead.
 """
-import json
-import sys
+import argparse
 
 import onnx
 import torch
@@ -22,12 +23,12 @@ def crs_name(srs_wkt):
     return f"EPSG:{code}" if code else srs.GetName()
 
 
-def export(checkpoint_path, onnx_path):
+def export(checkpoint_path, onnx_path, weights="ema_model"):
     state = torch.load(checkpoint_path, weights_only=False)
     cfg = Config(**state["config"])
     geometry = TileGeometry(cfg.input_size, cfg.output_size)
     unet = UNet(cfg.width, cfg.max_dropout)
-    unet.load_state_dict(state["ema_model"])
+    unet.load_state_dict(state[weights])
     shader = Shader(unet, geometry.border).eval()
     torch.onnx.export(shader, torch.zeros(1, 1, cfg.input_size, cfg.input_size), onnx_path, dynamo=False,
                       opset_version=17, input_names=["elevation"], output_names=["shading"],
@@ -44,7 +45,7 @@ def export(checkpoint_path, onnx_path):
         "training_region": f"{region} ({crs_name(state['srs_wkt'])})",
         "training_steps": state["step"], "width": cfg.width,
         "z_range": f"{z_min:.3f} {z_max:.3f}", "z_min": f"{z_min:.3f}", "z_max": f"{z_max:.3f}",
-        "validation": json.dumps(state["history"]["validation"][-1]) if state["history"]["validation"] else "",
+        "weights": "exponential moving average" if weights == "ema_model" else "last step",
     }
     onnx.helper.set_model_props(model, {k: str(v) for k, v in metadata.items()})
     onnx.checker.check_model(model)
@@ -53,6 +54,9 @@ def export(checkpoint_path, onnx_path):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        sys.exit(__doc__)
-    export(sys.argv[1], sys.argv[2])
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("checkpoint")
+    p.add_argument("onnx")
+    p.add_argument("--raw", action="store_true", help="export the last weights, not their average")
+    args = p.parse_args()
+    export(args.checkpoint, args.onnx, "model" if args.raw else "ema_model")

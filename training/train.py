@@ -42,8 +42,8 @@ def window_sums(mask, size):
 class Sampler:
     """Random training tiles with the paper's augmentations plus transposition."""
 
-    def __init__(self, pair, geometry, cfg, rng):
-        self.geometry, self.cfg, self.rng = geometry, cfg, rng
+    def __init__(self, pair, geometry, cfg):
+        self.geometry, self.cfg = geometry, cfg
         self.elevation = normalise_elevation(pair.filled_dem(), *pair.z_range)
         self.target = np.nan_to_num(pair.relief).astype(np.float32)
         valid = pair.masks["train"] & ~np.isnan(pair.dem) & ~np.isnan(pair.relief)
@@ -58,26 +58,26 @@ class Sampler:
         # the cartographer's grey for flat land, the target of artificial flat tiles
         self.flat_tone = float(np.median(pair.relief[flat])) if flat.any() else None
 
-    def tile(self):
+    def tile(self, rng):
         n, o, b = self.geometry.input_size, self.geometry.output_size, self.geometry.border
-        u = self.rng.random()
+        u = rng.random()
         if self.flat_tone is not None and u < self.cfg.flat_tile_rate:
-            x = np.full((n, n), self.rng.random(), np.float32)
+            x = np.full((n, n), rng.random(), np.float32)
             y = np.full((o, o), self.flat_tone, np.float32)
         else:
             shifted = len(self.near_flat) and u < self.cfg.flat_tile_rate + self.cfg.flat_shift_rate
             pool = self.near_flat if shifted else self.positions
-            r, c = pool[self.rng.integers(len(pool))]
+            r, c = pool[rng.integers(len(pool))]
             x = self.elevation[r:r + n, c:c + n]
             y = self.target[r + b:r + b + o, c + b:c + b + o]
             if shifted:   # the same lake or plain at another elevation
-                x = x + np.float32(self.rng.uniform(-x.min(), 1.0 - x.max()))
-        if self.rng.random() < self.cfg.transpose_rate:   # keeps the light in the upper left
+                x = x + np.float32(rng.uniform(-x.min(), 1.0 - x.max()))
+        if rng.random() < self.cfg.transpose_rate:   # keeps the light in the upper left
             x, y = x.T, y.T
         return x, y
 
-    def batch(self):
-        xs, ys = zip(*(self.tile() for _ in range(self.cfg.batch_size)))
+    def batch(self, rng):
+        xs, ys = zip(*(self.tile(rng) for _ in range(self.cfg.batch_size)))
         return torch.from_numpy(np.stack(xs)[:, None].copy()), torch.from_numpy(np.stack(ys)[:, None].copy())
 
 
@@ -105,6 +105,18 @@ def plot_history(history, path):
     plt.close(fig)
 
 
+def recalibrate_batchnorm(unet, sampler, rng, batches=16):
+    """BatchNorm statistics measured afresh for (averaged) weights, as SWA's update_bn."""
+    for m in unet.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.reset_running_stats()
+            m.momentum = None   # a plain mean over the batches
+    unet.train()
+    with torch.no_grad():
+        for _ in range(batches):
+            unet(sampler.batch(rng)[0])
+
+
 def run_network(unet, border):
     def run(batch):
         with torch.no_grad():
@@ -119,14 +131,15 @@ def train(cfg, out, resume=False, log=sys.stderr):
     os.makedirs(out, exist_ok=True)
     geometry = TileGeometry(cfg.input_size, cfg.output_size)
     pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
-    sampler = Sampler(pair, geometry, cfg, rng)
+    sampler = Sampler(pair, geometry, cfg)
     validator = Validator(pair, geometry.border)
     steps_per_epoch = math.ceil(pair.masks["train"].sum() / (cfg.output_size ** 2 * cfg.batch_size))
     print(f"grid {pair.dem.shape}, {len(sampler.positions)} tile positions, {len(sampler.near_flat)} near-flat, "
           f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
 
     model = UNet(cfg.width, cfg.max_dropout)
-    ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=True)
+    # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
+    ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
     optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
     history, start, train_seconds = {"loss": [], "validation": []}, 0, 0.0
     checkpoint_path = os.path.join(out, "checkpoint.pt")
@@ -139,13 +152,14 @@ def train(cfg, out, resume=False, log=sys.stderr):
         rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         print(f"resumed at step {start}", file=log)
+    seconds_before = train_seconds
 
     for step in range(start, cfg.steps):
         t0 = time.time()
         model.train()
         for group in optimiser.param_groups:
             group["lr"] = learning_rate(cfg, step)
-        x, y = sampler.batch()
+        x, y = sampler.batch(rng)
         loss = torch.nn.functional.mse_loss(geometry.crop(model(x)), y)   # central crop only
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
@@ -155,15 +169,18 @@ def train(cfg, out, resume=False, log=sys.stderr):
         train_seconds += time.time() - t0
         done = step + 1
         if done % 10 == 0 or done == cfg.steps:
-            rate = (done - start) / max(train_seconds - (state["train_seconds"] if resume else 0.0), 1e-9)
+            rate = (done - start) / max(train_seconds - seconds_before, 1e-9)
             left = (cfg.steps - done) / rate
             print(f"step {done}/{cfg.steps} epoch {done // steps_per_epoch} loss {np.mean(history['loss'][-10:]):.5f} "
                   f"lr {learning_rate(cfg, step):.2e} {rate:.2f} steps/s, {left / 60:.1f} min left", file=log, flush=True)
         if done % cfg.validate_every == 0 or done == cfg.steps:
+            # its own random numbers: the training tiles do not depend on how often we validate
+            recalibrate_batchnorm(ema.module, sampler, np.random.default_rng(done))
             shading = validator.strip(run_network(ema.module, geometry.border))
             result = {"step": done, **validator.evaluate(shading)}
-            history["validation"].append(result)
-            print(validator.table({f"neural@{done}": result}), file=log, flush=True)
+            last = validator.evaluate(validator.strip(run_network(model, geometry.border)))
+            history["validation"].append({**result, "last_weights": last})
+            print(validator.table({f"ema@{done}": result, f"last@{done}": last}), file=log, flush=True)
             validator.picture(shading, os.path.join(out, f"validation_{done:06d}.png"),
                               f"{cfg.name}, step {done}, width {cfg.width}", cfg.attribution)
             plot_history(history, os.path.join(out, "loss.png"))
@@ -193,6 +210,7 @@ def main(argv=None):
     p.add_argument("--train-bbox", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"))
     p.add_argument("--val-bbox", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"))
     p.add_argument("--cell-size", type=float)
+    p.add_argument("--threads", type=int, help="torch threads (1 when another job shares 2 cores)")
     p.add_argument("--out", help="run folder (default training/runs/NAME)")
     p.add_argument("--export", help="ONNX file to write at the end (default OUT/NAME.onnx)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
@@ -200,7 +218,7 @@ def main(argv=None):
     args = p.parse_args(argv)
     config = args.config or (os.path.join(ROOT, "training", "configs", "smoke.json") if args.smoke else None)
     cfg = Config.load(config, steps=args.steps, dem=args.dem, relief=args.relief, train_region=args.train_bbox,
-                      validation_region=args.val_bbox, cell_size=args.cell_size)
+                      validation_region=args.val_bbox, cell_size=args.cell_size, threads=args.threads)
     out = args.out or os.path.join(ROOT, "training", "runs", cfg.name)
     try:
         checkpoint = train(cfg, out, args.resume)
