@@ -11,6 +11,8 @@ export QT_QPA_PLATFORM := offscreen
 
 DEM ?=
 ARGS ?=
+# the bundled Cumberland Mountains are low, rounded hills: lowered K_MAX, as the paper does for such terrain
+SAMPLE_ARGS := K_MAX=0.25
 CONFIG ?=
 STEPS ?=
 
@@ -44,7 +46,7 @@ test: setup package
 	$(PYTHON) -m pytest -q
 
 shade: setup package
-	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)
+	$(PYTHON) scripts/shade.py $(DEM) -- $(if $(DEM),$(ARGS),$(or $(ARGS),$(SAMPLE_ARGS)))
 
 train: setup
 	$(PYTHON) -m training.train $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) --out training/runs/interlaken

@@ -6,14 +6,16 @@ tests can check light direction exactly. Run: python models/build_analytic_model
 """
 import math
 import os
+import sys
 
 import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from relief_shading_plugin.core.slope import HORN_EAST, HORN_NORTH  # noqa: E402
+
 OPSET = 17
-HORN_EAST = np.array([[-1, 0, 1], [-2, 0, 2], [-1, 0, 1]], np.float32) / 8    # dz/dx per cell
-HORN_NORTH = np.array([[1, 2, 1], [0, 0, 0], [-1, -2, -1]], np.float32) / 8   # rows run south
 
 
 def contract_model(nodes, initializers, metadata, border):

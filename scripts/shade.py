@@ -74,7 +74,8 @@ def main(argv):
     metadata = gdal.Open(output).GetMetadata()
     figure, axes = plt.subplots(1, 2, figsize=(12, 6.5))
     show(axes[0], output, f"Neural hillshade: {metadata.get('NEURAL_HILLSHADE_MODEL')}, "
-                          f"light {metadata.get('NEURAL_HILLSHADE_AZIMUTH')} deg")
+                          f"light {metadata.get('NEURAL_HILLSHADE_AZIMUTH')} deg, "
+                          f"k {metadata.get('NEURAL_HILLSHADE_K_RANGE').replace(' ', '-')}")
     show(axes[1], hillshade, "gdaldem hillshade (315 deg, 45 deg)")
     figure.suptitle(name, fontsize=12)
     figure.text(0.5, 0.01, f"Model: {metadata.get('TIFFTAG_COPYRIGHT')}", ha="center", fontsize=8)

@@ -126,6 +126,7 @@ def test_log_names_model_ranges_cells_and_time(provider, san_gabriel, tmp_path):
     feedback = Log()
     run({"INPUT": san_gabriel, "OUTPUT": str(tmp_path / "out.tif")}, feedback)
     log = "\n".join(feedback.lines)
-    for expected in ("Model: Analytic Lambert", "Elevations 315 to 2295", "cells of 30 m", "Shaded", " s;"):
+    for expected in ("Model: neural_swisstopo_smr100", "trained for light from 315 degrees on 10 m cells",
+                     "Elevations 315 to 2295", "cells of 30 m", "Shaded", " s;"):
         assert expected in log
     assert isinstance(ShadeAlgorithm().createInstance(), ShadeAlgorithm)

@@ -15,7 +15,7 @@ from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
-from training.model import Shader, UNet
+from training.model import Shader, UNet, network
 from training.prepare import prepare
 from training.train import Sampler, main, window_sums
 from training.validate import Validator, write_geotiff
@@ -148,7 +148,7 @@ def test_exported_model_matches_torch_on_a_real_dem_and_loads_in_the_plugin(smok
     tile = dem[100:260, 300:492].astype(np.float64)                     # 160 x 192, multiples of 32
     x = normalise_elevation(tile, float(dem.min()), float(dem.max()))[None, None]
     state = torch.load(smoke / "checkpoint.pt", weights_only=False)
-    unet = UNet(state["config"]["width"])
+    unet = network(Config(**state["config"]), state["z_range"])   # the default: with slope features
     unet.load_state_dict(state["ema_model"])
     with torch.no_grad():
         expected = Shader(unet, 50).eval()(torch.from_numpy(x)).numpy()

@@ -18,9 +18,10 @@ class Config:
     input_size: int = 256
     output_size: int = 156
     width: int = 8                 # filters of the first level
+    slope_features: bool = True    # SlopeShading (see model.py); False: the paper's plain U-Net
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
-    steps: int = 2500
+    steps: int = 3000
     lr: float = 1e-3
     lr_final: float = 1e-5         # cosine decay after warm-up (deviation: the paper keeps 1e-3)
     warmup_steps: int = 100

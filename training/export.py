@@ -13,7 +13,7 @@ from osgeo import osr
 
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import Config
-from training.model import Shader, UNet
+from training.model import Shader, network
 
 
 def crs_name(srs_wkt):
@@ -27,7 +27,7 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
     state = torch.load(checkpoint_path, weights_only=False)
     cfg = Config(**state["config"])
     geometry = TileGeometry(cfg.input_size, cfg.output_size)
-    unet = UNet(cfg.width, cfg.max_dropout)
+    unet = network(cfg, state["z_range"])
     unet.load_state_dict(state[weights])
     shader = Shader(unet, geometry.border).eval()
     torch.onnx.export(shader, torch.zeros(1, 1, cfg.input_size, cfg.input_size), onnx_path, dynamo=False,
@@ -44,6 +44,8 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
         "attribution": cfg.attribution, "license": cfg.license,
         "training_region": f"{region} ({crs_name(state['srs_wkt'])})",
         "training_steps": state["step"], "width": cfg.width,
+        "architecture": "U-Net with fixed slope features correcting a Lambert shading" if cfg.slope_features
+        else "U-Net (Jenny et al. 2020)",
         "z_range": f"{z_min:.3f} {z_max:.3f}", "z_min": f"{z_min:.3f}", "z_max": f"{z_max:.3f}",
         "weights": "exponential moving average" if weights == "ema_model" else "last step",
     }

@@ -28,7 +28,7 @@ from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
-from training.model import Shader, UNet
+from training.model import Shader, network
 from training.prepare import prepare, slope_degrees
 from training.validate import Validator
 
@@ -137,7 +137,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
     print(f"grid {pair.dem.shape}, {len(sampler.positions)} tile positions, {len(sampler.near_flat)} near-flat, "
           f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
 
-    model = UNet(cfg.width, cfg.max_dropout)
+    model = network(cfg, pair.z_range)
     # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
     ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
     optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
