@@ -1,4 +1,6 @@
 """Cell sizes on the ground, resampling, and output in the input's CRS and extent."""
+import os
+
 import numpy as np
 import pytest
 from osgeo import gdal
@@ -88,6 +90,9 @@ def test_output_is_a_tiled_compressed_8_bit_geotiff_with_attribution(san_gabriel
     assert out.GetMetadata("IMAGE_STRUCTURE")["COMPRESSION"] == "DEFLATE"
     assert out.GetMetadataItem("TIFFTAG_COPYRIGHT") == "Neural Hillshade project"
     assert 1 <= shading.min() and shading.max() <= 255
+    umask = os.umask(0)
+    os.umask(umask)
+    assert os.stat(tmp_path / "out.tif").st_mode & 0o777 == 0o666 & ~umask   # readable like any new file
 
 
 def test_adjacent_dems_match_when_they_share_z_min_and_z_max(san_gabriel, tmp_path):

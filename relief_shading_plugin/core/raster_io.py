@@ -142,6 +142,9 @@ class ShadingWriter:
         self.band = None
         self.dataset.FlushCache()
         self.dataset = None
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self.partial, 0o666 & ~umask)   # as a plain new file, not mkstemp's private 0600
         os.replace(self.partial, self.path)
 
     def discard(self):
