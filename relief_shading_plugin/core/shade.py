@@ -9,7 +9,7 @@ import os
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
@@ -73,7 +73,6 @@ class ShadeResult:
     z_range: tuple
     cell_size_m: float
     seconds: float
-    warnings: list = field(default_factory=list)
 
 
 def choose_tiles(info, options, lattice_extent):
@@ -249,12 +248,6 @@ def _shade_windows(plan, shader, elevations, writer, report):
 
 def _shade(input_path, output_path, model_path, options, report, workdir):
     started = time.perf_counter()
-    warnings = []
-
-    def warn(message):
-        warnings.append(message)
-        report.warning(message)
-
     dataset = open_elevation(input_path, options.band)
     model = load_model(model_file(model_path, options.precision))
     info = model.info
@@ -265,8 +258,9 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     native, cells = native_grid(dataset), ground_cells(dataset)
     grid = shading_grid(native, cells, options.cell_size)
     cell_m = metres_per_cell(grid, native, cells)
-    if _cell_size_warning(cells, cell_m, info):
-        warn(_cell_size_warning(cells, cell_m, info))
+    warning = _cell_size_warning(cells, cell_m, info)
+    if warning:
+        report.warning(warning)
     report.info(f"Cells: {cells.x_m:.4g} x {cells.y_m:.4g} m ({cells.crs_kind} CRS); shading on "
                 f"{grid.width} x {grid.height} cells of {cell_m:.4g} m.")
 
@@ -277,7 +271,7 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
                 f"[{z_range[0]:.6g}, {z_range[1]:.6g}] to [{k_range[0]:g}, {k_range[1]:g}]"
                 + (f"; {elevations.missing} nodata cells filled before shading." if elevations.missing else "."))
     if elevations.z_min == elevations.z_max and options.z_min is None:
-        warn("The raster is flat (one elevation everywhere): it shades as an even grey.")
+        report.warning("The raster is flat (one elevation everywhere): it shades as an even grey.")
 
     # the raster starts far enough into the lattice that its edges need no neighbouring tile
     rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width,
@@ -304,4 +298,4 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
         raise
     seconds = time.perf_counter() - started
     report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s; wrote {writer.path}.")
-    return ShadeResult(writer.path, info.name, azimuth, k_range, z_range, cell_m, seconds, warnings)
+    return ShadeResult(writer.path, info.name, azimuth, k_range, z_range, cell_m, seconds)
