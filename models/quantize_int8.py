@@ -90,7 +90,7 @@ def quantize(model_path, dem_paths, output_path=None):
     onnx.save(quantized, output_path)
     difference = mean_difference(model, load_model(output_path),
                                  list(calibration_tiles(dem_paths, model.info.tiles.input_size, seed=1)))
-    if difference > MAX_DIFFERENCE:
+    if not difference <= MAX_DIFFERENCE:   # NaN too
         os.remove(output_path)   # PRECISION=auto would pick it up
         raise ShadingError(f"The int8 model differs from {model_path} by {difference:.1f} grey levels on "
                            f"average (at most {MAX_DIFFERENCE} allowed); it was not kept.")
