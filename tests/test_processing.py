@@ -130,3 +130,15 @@ def test_log_names_model_ranges_cells_and_time(provider, san_gabriel, tmp_path):
                      "Elevations 315 to 2295", "cells of 30 m", "Shaded", " s;"):
         assert expected in log
     assert isinstance(ShadeAlgorithm().createInstance(), ShadeAlgorithm)
+
+
+def test_toolbox_dialog_hands_over_parameters_that_run(san_gabriel, tmp_path):
+    import subprocess
+    import sys
+    output = tmp_path / "dialog.tif"
+    done = subprocess.run([sys.executable, os.path.join(HERE, "gui", "toolbox_dialog.py"), san_gabriel, str(output)],
+                          capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ, QT_QPA_PLATFORM="offscreen"))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "dialog: Neural hillshade" in done.stdout and "'PRECISION'" in done.stdout
+    assert gdal.Open(str(output)).GetMetadataItem("NEURAL_HILLSHADE_AZIMUTH") == "135"

@@ -1,0 +1,31 @@
+"""The Toolbox dialog of "Neural hillshade", built by QGIS's own Processing GUI, and a run with the
+parameters it hands over. A separate process: the GUI needs a QgsApplication with widgets, which
+the pytest-qgis session (qgis_gui_enabled = false) does not have.
+
+    python tests/gui/toolbox_dialog.py DEM OUTPUT
+"""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
+from qgis.core import QgsApplication, QgsProcessingFeedback  # noqa: E402
+
+application = QgsApplication([], True)
+application.initQgis()
+sys.path.insert(0, os.path.join(QgsApplication.pkgDataPath(), "python", "plugins"))
+import processing  # noqa: E402
+from processing.core.Processing import Processing  # noqa: E402
+from processing.gui.AlgorithmDialog import AlgorithmDialog  # noqa: E402
+
+from relief_shading_plugin.provider import NeuralHillshadeProvider  # noqa: E402
+
+Processing.initialize()
+provider = NeuralHillshadeProvider()
+QgsApplication.processingRegistry().addProvider(provider)
+algorithm = QgsApplication.processingRegistry().createAlgorithmById("neuralhillshade:shade")
+dialog = AlgorithmDialog(algorithm, False, None)
+dialog.setParameters({"INPUT": sys.argv[1], "AZIMUTH": 135, "OUTPUT": sys.argv[2]})
+parameters = dialog.createProcessingParameters()
+print("dialog:", dialog.windowTitle(), sorted(parameters))
+result = processing.run(algorithm, parameters, feedback=QgsProcessingFeedback())
+print("output:", result["OUTPUT"])
