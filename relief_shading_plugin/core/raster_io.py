@@ -8,7 +8,7 @@ from osgeo import gdal
 
 from .errors import ShadingError
 
-FILL_CHUNK_ROWS = 512
+CHUNK_ROWS = 512   # rows per read when scanning the whole raster
 FILL_DISTANCE = 256   # cells: at least the context a tile sees beyond its output
 
 
@@ -54,8 +54,8 @@ class Elevations:
             self.filled = self._fill(dataset, band_index, workdir)
 
     def _chunks(self):
-        for row in range(0, self.height, FILL_CHUNK_ROWS):
-            yield row, min(FILL_CHUNK_ROWS, self.height - row)
+        for row in range(0, self.height, CHUNK_ROWS):
+            yield row, min(CHUNK_ROWS, self.height - row)
 
     def _read(self, band, row, col, rows, cols):
         values = band.ReadAsArray(col, row, cols, rows).astype(np.float64)

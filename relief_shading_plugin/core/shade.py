@@ -167,11 +167,11 @@ class TileShader:
     def on_grid(self, needed, polygon, window):
         """The blended shading turned back onto the cells of a window."""
         u0, v0, values = self.blended(needed, polygon)
-        rows = np.arange(window.row, window.row + window.height)
-        cols = np.arange(window.col, window.col + window.width)
         if self.rotation.identity:
             top, left = window.row + self.rotation.offset[0] - u0, window.col + self.rotation.offset[1] - v0
             return values[top:top + window.height, left:left + window.width]
+        rows = np.arange(window.row, window.row + window.height)
+        cols = np.arange(window.col, window.col + window.width)
         u, v = self.rotation.to_lattice(*np.meshgrid(rows, cols, indexing="ij"))
         return sample(lambda r, c, h, w: values[r:r + h, c:c + w], u - u0, v - v0, *values.shape)
 
