@@ -26,7 +26,7 @@ def expected_levels(dem):
     return np.rint(normalised * 254) + 1
 
 
-@pytest.mark.parametrize("tile_size", [256, 512])
+@pytest.mark.parametrize("tile_size", [256, 512, None])
 def test_identity_crop_puts_every_cell_where_it_belongs(mountains, models, tmp_path, tile_size):
     shading, out = shade(mountains, models["identity"], tmp_path, tile_size=tile_size)
     difference = np.abs(shading - expected_levels(mountains))

@@ -15,9 +15,9 @@ from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
-from training.model import Shader, UNet, network
+from training.model import Shader, UNet, lambert, network
 from training.prepare import prepare
-from training.train import Sampler, main, window_sums
+from training.train import Sampler, ShadingLoss, main, window_sums
 from training.validate import Validator, write_geotiff
 
 SHARED = os.path.join(ROOT, "..", "shared")
@@ -86,7 +86,7 @@ def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
     assert (sampler.positions[:, 1] + 256 <= 625).all()          # never a validation cell, even as input
     assert len(sampler.near_flat) and sampler.flat_tone == pytest.approx(0.77, abs=0.05)
     x, y = sampler.batch(np.random.default_rng(0))
-    assert x.shape == (16, 1, 256, 256) and y.shape == (16, 1, 156, 156)
+    assert x.shape == y.shape == (16, 1, 256, 256)   # the loss crops, after band-passing the target
     flat = [i for i in range(16) if x[i].max() == x[i].min()]
     assert flat and all(torch.all(y[i] == sampler.flat_tone) for i in flat)
     assert 0.0 <= x.min() and x.max() <= 1.0
@@ -102,13 +102,42 @@ def test_transposed_tiles_keep_elevation_and_relief_aligned(pair):
 
 
 def test_unet_is_fully_convolutional_and_shader_crops_and_clips():
-    unet = UNet(width=4).eval()
+    unet = UNet((4, 4, 8, 8, 8, 8)).eval()
     rates = [block[-1].p for block in unet.down]
     assert rates == sorted(rates) and rates[0] > 0                     # dropout everywhere, rising inwards
     with torch.no_grad():
         assert unet(torch.rand(2, 1, 256, 320)).shape == (2, 1, 256, 320)
         out = Shader(unet, 50)(torch.rand(1, 1, 256, 320) * 50)
     assert out.shape == (1, 1, 156, 220) and out.min() >= 0 and out.max() <= 1
+
+
+def test_detail_loss_band_passes_as_the_yardstick_and_ignores_tone(pair):
+    from scipy.ndimage import gaussian_filter
+    geometry = TileGeometry(256, 156)
+    loss = ShadingLoss(geometry, detail_weight=6.0)
+    relief = np.nan_to_num(pair.relief[:256, :256]).astype(np.float32)
+    target = torch.from_numpy(relief)[None, None]
+    expected = gaussian_filter(relief.astype(np.float64), 1, truncate=3) - \
+        gaussian_filter(relief.astype(np.float64), 8, truncate=3)
+    got = loss.bandpass(target)[0, 0].numpy()
+    np.testing.assert_allclose(got, expected[24:-24, 24:-24], atol=1e-5)
+    assert loss(target, target).item() == 0
+    darker = loss(target - 0.1, target).item()
+    assert darker == pytest.approx(0.01, rel=1e-4), "a change of tone costs its MSE only"
+    blurred = torch.from_numpy(gaussian_filter(relief, 2))[None, None]
+    plain = ShadingLoss(geometry, detail_weight=0.0)(blurred, target).item()
+    assert loss(blurred, target).item() > 2 * plain, "lost detail costs more than its MSE"
+    with pytest.raises(ShadingError, match="border of at least 24"):
+        ShadingLoss(TileGeometry(128, 96), detail_weight=1.0)
+
+
+def test_lambert_features_light_a_slope_facing_each_azimuth_fully():
+    for azimuth in (225, 270, 315, 360):
+        a = np.radians(azimuth)
+        # the plane whose normal points at a light from `azimuth`, 45 degrees up
+        p, q = torch.tensor(-np.sin(a)), torch.tensor(-np.cos(a))
+        assert lambert(p, q, azimuth).item() == pytest.approx(1.0)
+        assert lambert(p, q, azimuth + 180).item() == pytest.approx(0.0, abs=1e-7)
 
 
 def test_validation_figures_agree_with_the_yardstick(pair, tmp_path):

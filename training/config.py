@@ -17,11 +17,14 @@ class Config:
     cell_size: float = 10.0
     input_size: int = 256
     output_size: int = 156
-    width: int = 8                 # filters of the first level
+    channels: tuple = (16, 16, 32, 32, 64, 64)   # filters per level; the paper doubles: 8 16 ... 256
+    upsampling: str = "nearest"    # 1x1 conv + nearest doubling; "transposed": the paper's
     slope_features: bool = True    # SlopeShading (see model.py); False: the paper's plain U-Net
+    lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
+    detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
-    steps: int = 3000
+    steps: int = 1500
     lr: float = 1e-3
     lr_final: float = 1e-5         # cosine decay after warm-up (deviation: the paper keeps 1e-3)
     warmup_steps: int = 100

@@ -43,7 +43,9 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
         "cell_size_m": f"{cfg.cell_size:g}", "light_azimuth": 315, "k_min": 0, "k_max": 1,
         "attribution": cfg.attribution, "license": cfg.license,
         "training_region": f"{region} ({crs_name(state['srs_wkt'])})",
-        "training_steps": state["step"], "width": cfg.width,
+        "training_steps": state["step"], "width": cfg.channels[0],
+        "channels": " ".join(map(str, cfg.channels)), "upsampling": cfg.upsampling,
+        "lights": " ".join(map(str, cfg.lights)) if cfg.slope_features else "",
         "architecture": "U-Net with fixed slope features correcting a Lambert shading" if cfg.slope_features
         else "U-Net (Jenny et al. 2020)",
         "z_range": f"{z_min:.3f} {z_max:.3f}", "z_min": f"{z_min:.3f}", "z_max": f"{z_max:.3f}",

@@ -1,9 +1,13 @@
 """The U-Net of Jenny et al. (2020), §3.1: elevation tile in, shading tile out.
 
-Five 2x max-pool steps down and five transposed-convolution steps up, two 3x3 convolutions
-with ReLU per level, skip connections, dropout at every level rising towards the innermost,
-He initialisation. Deviation from the paper: BatchNorm after every convolution (without it
-this small pair trained into dead ReLUs and flat tones; at export it folds into the conv).
+Five 2x max-pool steps down and five up-sampling steps up, two 3x3 convolutions with ReLU per
+level, skip connections, dropout at every level rising towards the innermost, He initialisation.
+Deviations from the paper: BatchNorm after every convolution (without it this small pair trained
+into dead ReLUs and flat tones; at export it folds into the conv); by default the filters per
+level are set one by one instead of doubling (16 16 32 32 64 64: multiples of 16 suit the CPU's
+vector width, and the deep levels cost as much per cell as the first), and up-sampling is a 1x1
+convolution followed by nearest-neighbour doubling, which onnxruntime keeps in its fast blocked
+layout, where a transposed convolution forces layout changes (the paper's is `upsampling="transposed"`).
 
 `SlopeShading` (the default, a deviation): the U-Net also sees fixed slope features of its
 input and learns a correction to a Lambert shading, instead of learning slopes from scratch.
@@ -27,20 +31,38 @@ def conv_block(c_in, c_out, dropout):
         nn.Dropout(dropout))
 
 
-class UNet(nn.Module):
-    def __init__(self, width=8, max_dropout=0.2, in_channels=1):
+class NearestUp(nn.Module):
+    def __init__(self, c_in, c_out):
         super().__init__()
-        channels = [width * 2 ** i for i in range(LEVELS + 1)]            # 8, 16, ... 256
+        self.conv = nn.Conv2d(c_in, c_out, 1)
+
+    def forward(self, x):
+        return F.interpolate(self.conv(x), scale_factor=2, mode="nearest")
+
+
+def up_step(c_in, c_out, upsampling):
+    if upsampling == "transposed":
+        return nn.ConvTranspose2d(c_in, c_out, 2, stride=2)
+    if upsampling == "nearest":
+        return NearestUp(c_in, c_out)
+    raise ValueError(f"upsampling must be 'nearest' or 'transposed', not {upsampling!r}")
+
+
+class UNet(nn.Module):
+    def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, in_channels=1, upsampling="nearest"):
+        super().__init__()
+        if len(channels) != LEVELS + 1:
+            raise ValueError(f"channels needs {LEVELS + 1} filter counts, one per level, not {list(channels)}")
         rates = [max_dropout * (i + 1) / (LEVELS + 1) for i in range(LEVELS + 1)]
         self.down = nn.ModuleList()
         c_prev = in_channels
         for c, p in zip(channels, rates):
             self.down.append(conv_block(c_prev, c, p))
             c_prev = c
-        self.up = nn.ModuleList(nn.ConvTranspose2d(c, c // 2, 2, stride=2) for c in reversed(channels[1:]))
-        self.merge = nn.ModuleList(conv_block(c, c // 2, p)
-                                   for c, p in zip(reversed(channels[1:]), reversed(rates[:-1])))
-        self.head = nn.Conv2d(width, 1, 1)
+        deep, shallow = channels[:0:-1], channels[-2::-1]   # each up step: from a level to the one above
+        self.up = nn.ModuleList(up_step(c, s, upsampling) for c, s in zip(deep, shallow))
+        self.merge = nn.ModuleList(conv_block(2 * s, s, p) for s, p in zip(shallow, reversed(rates[:-1])))
+        self.head = nn.Conv2d(channels[0], 1, 1)
         for m in self.modules():
             if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
                 nn.init.kaiming_normal_(m.weight, nonlinearity="relu")   # He et al.
@@ -60,10 +82,19 @@ class UNet(nn.Module):
         return self.head(x)
 
 
+def lambert(p, q, azimuth, altitude=45.0):
+    """n . l for the surface normal (-p, -q, 1) (p east, q north gradients) and a light from
+    `azimuth` degrees clockwise from north."""
+    a, h = math.radians(azimuth), math.radians(altitude)
+    lx, ly, lz = math.sin(a) * math.cos(h), math.cos(a) * math.cos(h), math.sin(h)
+    return (-lx * p - ly * q + lz) / torch.sqrt(1 + p * p + q * q)
+
+
 class SlopeShading(nn.Module):
-    """The U-Net fed with the elevation, its Horn gradients and a Lambert shading lit from the
-    upper left, all fixed, not learnt; it outputs that Lambert shading (with a learnt tone) plus its
-    own correction. With so little manual relief to learn from, the network starts from a plain
+    """The U-Net fed with the elevation, its Horn gradients and Lambert shadings lit from the
+    upper left and from `lights` (azimuths, the way multidirectional hillshades bring out detail
+    on every side), all fixed, not learnt; it outputs the Lambert shading lit from 315 degrees
+    (with a learnt tone) plus its own correction. With so little manual relief to learn from, the network starts from a plain
     shading and spends its training on the cartographer's generalisation and local light.
 
     `gain` turns steps of normalised elevation per cell into slopes: the training data's
@@ -71,11 +102,13 @@ class SlopeShading(nn.Module):
     paper, other DEMs get more or less contrast with their elevation range (K_MIN, K_MAX).
     """
 
-    def __init__(self, width=8, max_dropout=0.2, gain=100.0):
+    def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
+                 upsampling="nearest"):
         super().__init__()
         kernels = torch.from_numpy(np.stack([HORN_EAST, HORN_NORTH])[:, None] * gain)
         self.register_buffer("gradient", kernels.float())
-        self.unet = UNet(width, max_dropout, in_channels=4)
+        self.lights = tuple(lights)
+        self.unet = UNet(channels, max_dropout, in_channels=4 + len(self.lights), upsampling=upsampling)
         nn.init.zeros_(self.unet.head.weight)   # start as the Lambert shading itself
         nn.init.zeros_(self.unet.head.bias)
         self.tone = nn.Parameter(torch.tensor([1.0, 0.07]))   # scale and offset of the Lambert tone
@@ -83,16 +116,17 @@ class SlopeShading(nn.Module):
     def forward(self, z):
         pq = F.conv2d(F.pad(z, (1, 1, 1, 1), mode="replicate"), self.gradient)
         p, q = pq[:, :1], pq[:, 1:]
-        # n . l for the normal (-p, -q, 1) and light from azimuth 315, altitude 45 degrees
-        lit = (0.5 * p - 0.5 * q + math.sqrt(0.5)) / torch.sqrt(1 + p * p + q * q)
-        return self.unet(torch.cat([z, pq, lit], 1)) + self.tone[0] * lit + self.tone[1]
+        lit = lambert(p, q, 315)
+        features = [z, pq, lit] + [lambert(p, q, azimuth) for azimuth in self.lights]
+        return self.unet(torch.cat(features, 1)) + self.tone[0] * lit + self.tone[1]
 
 
 def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
     if cfg.slope_features:
-        return SlopeShading(cfg.width, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size)
-    return UNet(cfg.width, cfg.max_dropout)
+        return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
+                            cfg.upsampling)
+    return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling)
 
 
 class Shader(nn.Module):

@@ -21,6 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from relief_shading_plugin.core.errors import ShadingError
@@ -59,17 +60,17 @@ class Sampler:
         self.flat_tone = float(np.median(pair.relief[flat])) if flat.any() else None
 
     def tile(self, rng):
-        n, o, b = self.geometry.input_size, self.geometry.output_size, self.geometry.border
+        n = self.geometry.input_size
         u = rng.random()
         if self.flat_tone is not None and u < self.cfg.flat_tile_rate:
             x = np.full((n, n), rng.random(), np.float32)
-            y = np.full((o, o), self.flat_tone, np.float32)
+            y = np.full((n, n), self.flat_tone, np.float32)
         else:
             shifted = len(self.near_flat) and u < self.cfg.flat_tile_rate + self.cfg.flat_shift_rate
             pool = self.near_flat if shifted else self.positions
             r, c = pool[rng.integers(len(pool))]
             x = self.elevation[r:r + n, c:c + n]
-            y = self.target[r + b:r + b + o, c + b:c + b + o]
+            y = self.target[r:r + n, c:c + n]   # the whole tile: the loss band-passes it before cropping
             if shifted:   # the same lake or plain at another elevation
                 x = x + np.float32(rng.uniform(-x.min(), 1.0 - x.max()))
         if rng.random() < self.cfg.transpose_rate:   # keeps the light in the upper left
@@ -79,6 +80,41 @@ class Sampler:
     def batch(self, rng):
         xs, ys = zip(*(self.tile(rng) for _ in range(self.cfg.batch_size)))
         return torch.from_numpy(np.stack(xs)[:, None].copy()), torch.from_numpy(np.stack(ys)[:, None].copy())
+
+
+def gaussian(sigma):
+    x = torch.arange(-3 * sigma, 3 * sigma + 1, dtype=torch.float32)
+    k = torch.exp(-x * x / (2 * sigma * sigma))
+    return k / k.sum()
+
+
+class ShadingLoss:
+    """MSE over the central crop plus `detail_weight` times the MSE of the band-passed images
+    there (Gaussian of sigma 1 minus sigma 8 cells, as the yardstick's r_detail). Deviation from
+    the paper: plain MSE is ruled by the broad tones and lets the network blur the detail that
+    a cartographer draws; the band-pass is taken on the whole tile, so the crop has no edge effects."""
+
+    def __init__(self, geometry, detail_weight, sigmas=(1, 8)):
+        self.geometry, self.weight = geometry, detail_weight
+        self.kernels = [gaussian(s) for s in sigmas]
+        self.reach = 3 * max(sigmas)
+        if detail_weight and geometry.border < self.reach:
+            raise ShadingError(f"The detail loss needs a tile border of at least {self.reach} cells, "
+                               f"not {geometry.border}: make input_size - output_size larger.")
+
+    def bandpass(self, image):
+        fine, broad = (F.conv2d(F.conv2d(image, k.view(1, 1, 1, -1)), k.view(1, 1, -1, 1)) for k in self.kernels)
+        trim = (fine.shape[-1] - broad.shape[-1]) // 2
+        return fine[..., trim:-trim, trim:-trim] - broad
+
+    def __call__(self, prediction, target):
+        crop = self.geometry.crop
+        loss = F.mse_loss(crop(prediction), crop(target))
+        if self.weight:
+            o, b = self.geometry.output_size, self.geometry.border - self.reach
+            detail = (self.bandpass(prediction) - self.bandpass(target))[..., b:b + o, b:b + o]
+            loss = loss + self.weight * detail.square().mean()
+        return loss
 
 
 def learning_rate(cfg, step):
@@ -93,7 +129,7 @@ def plot_history(history, path):
     loss = np.array(history["loss"])
     k = max(1, len(loss) // 200)
     smooth = loss[: len(loss) // k * k].reshape(-1, k).mean(1)
-    ax.plot(np.arange(len(smooth)) * k + k, smooth, label="train MSE (central crop)")
+    ax.plot(np.arange(len(smooth)) * k + k, smooth, label="train loss (central crop)")
     if history["validation"]:
         ax.plot([v["step"] for v in history["validation"]], [v["mse"] for v in history["validation"]], "o-",
                 label="validation MSE")
@@ -133,6 +169,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
     pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
     sampler = Sampler(pair, geometry, cfg)
     validator = Validator(pair, geometry.border)
+    shading_loss = ShadingLoss(geometry, cfg.detail_weight)
     steps_per_epoch = math.ceil(pair.masks["train"].sum() / (cfg.output_size ** 2 * cfg.batch_size))
     print(f"grid {pair.dem.shape}, {len(sampler.positions)} tile positions, {len(sampler.near_flat)} near-flat, "
           f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
@@ -160,7 +197,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
         for group in optimiser.param_groups:
             group["lr"] = learning_rate(cfg, step)
         x, y = sampler.batch(rng)
-        loss = torch.nn.functional.mse_loss(geometry.crop(model(x)), y)   # central crop only
+        loss = shading_loss(model(x), y)
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
@@ -182,7 +219,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
             history["validation"].append({**result, "last_weights": last})
             print(validator.table({f"ema@{done}": result, f"last@{done}": last}), file=log, flush=True)
             validator.picture(shading, os.path.join(out, f"validation_{done:06d}.png"),
-                              f"{cfg.name}, step {done}, width {cfg.width}", cfg.attribution)
+                              f"{cfg.name}, step {done}, filters {' '.join(map(str, cfg.channels))}", cfg.attribution)
             plot_history(history, os.path.join(out, "loss.png"))
             torch.save({"model": model.state_dict(), "ema": ema.state_dict(), "ema_model": ema.module.state_dict(),
                         "optimiser": optimiser.state_dict(), "history": history, "step": done,

@@ -21,10 +21,12 @@ from .normalise import check_k_range, check_z_range, normalise_elevation
 from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, resampled
 from .rotation import Rotation, sample, sample_axes
 from .tiling import SIZE_MULTIPLE, TileGeometry
-from .windows import windows
+from .windows import Window, windows
 
 SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
-LARGE_TILE = 1024          # input cells of a tile when the model accepts any size
+# input cells of a tile tried when the model accepts any size; above 1280 the network's
+# activations pass 1 GB
+LARGE_TILES = range(768, 1280 + 1, SIZE_MULTIPLE)
 WINDOW = 1024              # output cells per side of a window
 CELL_SIZE_WARNING_RATIO = 10
 
@@ -59,7 +61,7 @@ class ShadeOptions:
     z_max: Optional[float] = None
     cell_size: Optional[float] = None    # metres; default: the raster's own
     blend: int = 20
-    tile_size: Optional[int] = None      # input cells; default: LARGE_TILE where the model allows
+    tile_size: Optional[int] = None      # input cells; default: the fastest of LARGE_TILES where the model allows
     precision: str = "auto"              # "auto": the int8 model where the CPU runs it faster
     window: int = WINDOW
 
@@ -75,19 +77,29 @@ class ShadeResult:
     seconds: float
 
 
-def choose_tiles(info, options, lattice_extent):
-    """Tile geometry: the model's own, or one large tile per lattice window where it accepts any size."""
+def computed_cells(tiles, polygon):
+    """Cells the network computes to cover a lattice polygon: its tiles, input-sized."""
+    return len(tiles_for_window(tiles, polygon)) * tiles.input_size ** 2
+
+
+def choose_tiles(info, options, rotation, height, width):
+    """Tile geometry: the model's own or the user's; where the model accepts any size, by default
+    the large tile that computes the fewest cells for the whole raster (so never per window)."""
     native = TileGeometry(info.tiles.input_size, info.tiles.output_size, options.blend)
-    requested = options.tile_size or (LARGE_TILE if info.dynamic_size else native.input_size)
-    if requested != native.input_size and not info.dynamic_size:
-        raise ShadingError(f"The model only accepts {native.input_size}-cell tiles, not {requested}.")
-    if requested % SIZE_MULTIPLE or requested < native.input_size:
-        raise ShadingError(f"The tile size {requested} must be a multiple of {SIZE_MULTIPLE} and at least "
+    if options.tile_size not in (None, native.input_size) and not info.dynamic_size:
+        raise ShadingError(f"The model only accepts {native.input_size}-cell tiles, not {options.tile_size}.")
+    if not info.dynamic_size:
+        return native
+    if options.tile_size and (options.tile_size % SIZE_MULTIPLE or options.tile_size < native.input_size):
+        raise ShadingError(f"The tile size {options.tile_size} must be a multiple of {SIZE_MULTIPLE} and at least "
                            f"the model's {native.input_size}.")
     # no larger than the whole lattice needs, so a small raster is one tile
-    enough = lattice_extent + 2 * (native.border + native.blend + SAMPLING_MARGIN)
+    enough = rotation.extent + 2 * (native.border + native.blend + SAMPLING_MARGIN)
     enough = -(-enough // SIZE_MULTIPLE) * SIZE_MULTIPLE
-    return native.resized(max(native.input_size, min(requested, enough)))
+    sizes = {max(native.input_size, min(size, enough)) for size in ([options.tile_size] if options.tile_size
+                                                                     else LARGE_TILES)}
+    raster = lattice_polygon(rotation, Window(0, 0, height, width))
+    return min((native.resized(size) for size in sorted(sizes)), key=lambda tiles: computed_cells(tiles, raster))
 
 
 def lattice_polygon(rotation, window, margin=SAMPLING_MARGIN):
@@ -276,7 +288,7 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     # the raster starts far enough into the lattice that its edges need no neighbouring tile
     rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width,
                         margin=options.blend + SAMPLING_MARGIN)
-    tiles = choose_tiles(info, options, rotation.extent)
+    tiles = choose_tiles(info, options, rotation, grid.height, grid.width)
     report.info(f"Light from {azimuth:g} degrees (the DEM turned {rotation.angle:g} degrees); tiles of "
                 f"{tiles.input_size} cells shading their central {tiles.output_size}, blended over {tiles.blend}.")
 
