@@ -49,8 +49,9 @@ cells. Coarser cells remove small landforms: the network then generalises as for
 (e.g. 50 m for 1:250,000). Empty: the DEM's own resolution (geographic DEMs are resampled to cells square
 on the ground). Stay within 10x of the network's training cell size.</dd>
 <dt>Blending (advanced)</dt><dd>Width in cells of the seam where neighbouring tiles cross-fade.</dd>
-<dt>Tile size (advanced)</dt><dd>Input cells of each tile. Empty: large tiles (fastest). The model's own size
-(256) reproduces the tiling of the paper.</dd>
+<dt>Tile size (advanced)</dt><dd>Input cells of each tile. Empty: large tiles of 768 to 1280
+cells, the size that wastes the fewest cells on this raster (fastest). The model's own size (256) reproduces
+the tiling of the paper.</dd>
 <dt>Precision (advanced)</dt><dd>"auto" runs the model's int8 version, where it has one and the processor has
 int8 instructions (2-3 times faster, shading within a grey level or two); "float" the full-precision model.</dd>
 </dl>

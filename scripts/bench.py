@@ -89,7 +89,9 @@ def main():
     cases = [
         ("gdaldem hillshade", gdaldem_case(dem), None),
         ("qgis_process, default (auto precision, large tiles)", qgis_case(dem, model), env),
-        ("core, large tiles, float", core_case(dem, model, {"precision": "float"}), None),
+        ("core, large tiles chosen per raster, float", core_case(dem, model, {"precision": "float"}), None),
+        ("core, large tiles fixed at 1024, float", core_case(dem, model, {"precision": "float", "tile_size": 1024}),
+         None),
         ("core, paper tiles 256/156, float", core_case(dem, model, {"precision": "float", "tile_size": 256}), None),
     ]
     if os.path.exists(model[:-len(".onnx")] + INT8_SUFFIX):

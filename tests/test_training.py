@@ -15,7 +15,7 @@ from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
-from training.model import Shader, UNet, lambert, network
+from training.model import Shader, UNet, bandpass, lambert, network
 from training.prepare import prepare
 from training.train import Sampler, ShadingLoss, main, window_sums
 from training.validate import Validator, write_geotiff
@@ -119,7 +119,7 @@ def test_detail_loss_band_passes_as_the_yardstick_and_ignores_tone(pair):
     target = torch.from_numpy(relief)[None, None]
     expected = gaussian_filter(relief.astype(np.float64), 1, truncate=3) - \
         gaussian_filter(relief.astype(np.float64), 8, truncate=3)
-    got = loss.bandpass(target)[0, 0].numpy()
+    got = bandpass(target, same=False)[0, 0].numpy()
     np.testing.assert_allclose(got, expected[24:-24, 24:-24], atol=1e-5)
     assert loss(target, target).item() == 0
     darker = loss(target - 0.1, target).item()

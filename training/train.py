@@ -29,7 +29,7 @@ from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
-from training.model import Shader, network
+from training.model import DETAIL_SIGMAS, Shader, bandpass, network
 from training.prepare import prepare, slope_degrees
 from training.validate import Validator
 
@@ -82,37 +82,25 @@ class Sampler:
         return torch.from_numpy(np.stack(xs)[:, None].copy()), torch.from_numpy(np.stack(ys)[:, None].copy())
 
 
-def gaussian(sigma):
-    x = torch.arange(-3 * sigma, 3 * sigma + 1, dtype=torch.float32)
-    k = torch.exp(-x * x / (2 * sigma * sigma))
-    return k / k.sum()
-
-
 class ShadingLoss:
     """MSE over the central crop plus `detail_weight` times the MSE of the band-passed images
     there (Gaussian of sigma 1 minus sigma 8 cells, as the yardstick's r_detail). Deviation from
     the paper: plain MSE is ruled by the broad tones and lets the network blur the detail that
     a cartographer draws; the band-pass is taken on the whole tile, so the crop has no edge effects."""
 
-    def __init__(self, geometry, detail_weight, sigmas=(1, 8)):
+    def __init__(self, geometry, detail_weight):
         self.geometry, self.weight = geometry, detail_weight
-        self.kernels = [gaussian(s) for s in sigmas]
-        self.reach = 3 * max(sigmas)
+        self.reach = 3 * max(DETAIL_SIGMAS)
         if detail_weight and geometry.border < self.reach:
             raise ShadingError(f"The detail loss needs a tile border of at least {self.reach} cells, "
                                f"not {geometry.border}: make input_size - output_size larger.")
-
-    def bandpass(self, image):
-        fine, broad = (F.conv2d(F.conv2d(image, k.view(1, 1, 1, -1)), k.view(1, 1, -1, 1)) for k in self.kernels)
-        trim = (fine.shape[-1] - broad.shape[-1]) // 2
-        return fine[..., trim:-trim, trim:-trim] - broad
 
     def __call__(self, prediction, target):
         crop = self.geometry.crop
         loss = F.mse_loss(crop(prediction), crop(target))
         if self.weight:
             o, b = self.geometry.output_size, self.geometry.border - self.reach
-            detail = (self.bandpass(prediction) - self.bandpass(target))[..., b:b + o, b:b + o]
+            detail = bandpass(prediction - target, same=False)[..., b:b + o, b:b + o]
             loss = loss + self.weight * detail.square().mean()
         return loss
 
