@@ -21,6 +21,7 @@ class Config:
     upsampling: str = "nearest"    # 1x1 conv + nearest doubling; "transposed": the paper's
     slope_features: bool = True    # SlopeShading (see model.py); False: the paper's plain U-Net
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
+    coarse_unet: bool = False      # SlopeShading's U-Net on 2 x 2 cells (channels: 5 levels)
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     max_dropout: float = 0.2       # innermost level; lighter than the paper

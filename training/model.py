@@ -49,11 +49,12 @@ def up_step(c_in, c_out, upsampling):
 
 
 class UNet(nn.Module):
+    """len(channels) levels, one pooling step between each two."""
+
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, in_channels=1, upsampling="nearest"):
         super().__init__()
-        if len(channels) != LEVELS + 1:
-            raise ValueError(f"channels needs {LEVELS + 1} filter counts, one per level, not {list(channels)}")
-        rates = [max_dropout * (i + 1) / (LEVELS + 1) for i in range(LEVELS + 1)]
+        levels = len(channels)
+        rates = [max_dropout * (i + 1) / levels for i in range(levels)]
         self.down = nn.ModuleList()
         c_prev = in_channels
         for c, p in zip(channels, rates):
@@ -133,8 +134,13 @@ class SlopeShading(nn.Module):
     """
 
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
-                 upsampling="nearest", detail_mix=False):
+                 upsampling="nearest", detail_mix=False, coarse=False):
         super().__init__()
+        if len(channels) + coarse != LEVELS + 1:
+            raise ValueError(f"channels needs {LEVELS + 1 - coarse} filter counts, one per level"
+                             f"{' (the coarse U-Net has no full-resolution level)' if coarse else ''}, "
+                             f"not {list(channels)}")
+        self.coarse = coarse
         kernels = torch.from_numpy(np.stack([HORN_EAST, HORN_NORTH])[:, None] * gain)
         self.register_buffer("gradient", kernels.float())
         self.lights = tuple(lights)
@@ -154,7 +160,12 @@ class SlopeShading(nn.Module):
         p, q = pq[:, :1], pq[:, 1:]
         lit = lambert(p, q, 315)
         lights = torch.cat([lit] + [lambert(p, q, azimuth) for azimuth in self.lights], 1)
-        shading = self.unet(torch.cat([z, pq, lights], 1)) + self.tone[0] * lit + self.tone[1]
+        features = torch.cat([z, pq, lights], 1)
+        if self.coarse:   # the U-Net on cells twice as large: broad forms only, the mix adds the detail
+            correction = F.interpolate(self.unet(F.avg_pool2d(features, 2)), scale_factor=2, mode="bilinear")
+        else:
+            correction = self.unet(features)
+        shading = correction + self.tone[0] * lit + self.tone[1]
         if self.mix is None:
             return shading
         return shading + bandpass(self.mix(lights) - shading)
@@ -162,9 +173,11 @@ class SlopeShading(nn.Module):
 
 def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
+    if not cfg.slope_features and (len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet):
+        raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
-                            cfg.upsampling, cfg.detail_mix)
+                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet)
     return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling)
 
 
