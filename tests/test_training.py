@@ -16,8 +16,8 @@ from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.model import Shader, UNet, bandpass, lambert, network
-from training.prepare import prepare
-from training.train import Sampler, ShadingLoss, main, window_sums
+from training.prepare import prepare, slope_degrees
+from training.train import Sampler, ShadingLoss, fit_detail_mix, main, window_sums
 from training.validate import Validator, write_geotiff
 
 SHARED = os.path.join(ROOT, "..", "shared")
@@ -156,11 +156,30 @@ def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the
     assert torch.abs(out - expected).max() < 1e-5   # the mix's band-pass of a constant is 0 inside
 
 
+def test_light_mix_is_fitted_to_the_train_regions_detail_only(pair):
+    net = network(Config(), pair.z_range)
+    weights = fit_detail_mix(net, pair)
+    assert np.abs(weights).max() < 2, "small weights, not collinear ones cancelling"
+    assert torch.equal(net.mix.weight.flatten(), torch.from_numpy(weights).float())
+    rows, cols = pair.window("train")
+    z = torch.from_numpy(normalise_elevation(pair.filled_dem()[rows, cols], *pair.z_range))[None, None]
+    relief = bandpass(torch.from_numpy(np.nan_to_num(pair.relief[rows, cols])).float()[None, None])
+    slopes = (slope_degrees(pair.dem[rows, cols], pair.cell_size) > 5) & ~np.isnan(pair.relief[rows, cols])
+    slopes[:24], slopes[-24:], slopes[:, :24], slopes[:, -24:] = False, False, False, False   # zero padding
+    with torch.no_grad():
+        lights = net.slopes_and_lights(z)[1]
+        r = [np.corrcoef(bandpass(image)[0, 0].numpy()[slopes], relief[0, 0].numpy()[slopes])[0, 1]
+             for image in (lights[:, :1], net.mix(lights))]
+    assert r[1] > r[0] + 0.03, f"the mix brings out more of the drawn detail than light from 315 alone: {r}"
+
+
 def test_a_coarse_unet_needs_one_level_less():
     with pytest.raises(ValueError, match="channels needs 5 filter counts"):
-        network(Config(coarse_unet=True), (0.0, 1.0))
+        network(Config(coarse_unet=True, channels=(16, 16, 32, 32, 64, 64)), (0.0, 1.0))
     with pytest.raises(ValueError, match="plain U-Net"):
-        network(Config(slope_features=False, channels=(8, 16, 32, 64, 128)), (0.0, 1.0))
+        network(Config(slope_features=False, coarse_unet=False, channels=(8, 16, 32, 64, 128)), (0.0, 1.0))
+    paper = network(Config.load(os.path.join(ROOT, "training", "configs", "paper.json")), (0.0, 1.0))
+    assert isinstance(paper, UNet) and paper.up[0].__class__.__name__ == "ConvTranspose2d"
 
 
 def test_validation_figures_agree_with_the_yardstick(pair, tmp_path):

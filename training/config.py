@@ -17,11 +17,12 @@ class Config:
     cell_size: float = 10.0
     input_size: int = 256
     output_size: int = 156
-    channels: tuple = (16, 16, 32, 32, 64, 64)   # filters per level; the paper doubles: 8 16 ... 256
+    # filters per level; with coarse_unet one level less (the paper: 6 levels, doubling 8 16 ... 256)
+    channels: tuple = (16, 32, 32, 64, 64)
     upsampling: str = "nearest"    # 1x1 conv + nearest doubling; "transposed": the paper's
     slope_features: bool = True    # SlopeShading (see model.py); False: the paper's plain U-Net
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
-    coarse_unet: bool = False      # SlopeShading's U-Net on 2 x 2 cells (channels: 5 levels)
+    coarse_unet: bool = True       # SlopeShading's U-Net on 2 x 2 cells, the light mix adds the detail
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     max_dropout: float = 0.2       # innermost level; lighter than the paper

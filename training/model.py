@@ -155,11 +155,15 @@ class SlopeShading(nn.Module):
             with torch.no_grad():
                 self.mix.weight[0, 0] = 1.0
 
-    def forward(self, z):
+    def slopes_and_lights(self, z):
+        """Horn gradients (east, north) and the Lambert shadings, lit from 315 degrees first."""
         pq = F.conv2d(F.pad(z, (1, 1, 1, 1), mode="replicate"), self.gradient)
         p, q = pq[:, :1], pq[:, 1:]
-        lit = lambert(p, q, 315)
-        lights = torch.cat([lit] + [lambert(p, q, azimuth) for azimuth in self.lights], 1)
+        return pq, torch.cat([lambert(p, q, azimuth) for azimuth in (315,) + self.lights], 1)
+
+    def forward(self, z):
+        pq, lights = self.slopes_and_lights(z)
+        lit = lights[:, :1]
         features = torch.cat([z, pq, lights], 1)
         if self.coarse:   # the U-Net on cells twice as large: broad forms only, the mix adds the detail
             correction = F.interpolate(self.unet(F.avg_pool2d(features, 2)), scale_factor=2, mode="bilinear")

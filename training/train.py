@@ -105,6 +105,30 @@ class ShadingLoss:
         return loss
 
 
+def fit_detail_mix(model, pair):
+    """Start the light mix from its least-squares fit: band-passed Lambert shadings against the
+    band-passed manual relief on the train region's slopes (> 5 degrees, as r_detail). Gradient
+    steps alone move its few weights too slowly to get there. The band-pass sees the train window
+    only, never validation relief."""
+    rows, cols = pair.window("train")
+    z = normalise_elevation(pair.filled_dem()[rows, cols], *pair.z_range)
+    with torch.no_grad():
+        _, lights = model.slopes_and_lights(torch.from_numpy(z)[None, None])
+        lights = bandpass(lights.transpose(0, 1))[:, 0].numpy()
+        relief = bandpass(torch.from_numpy(np.nan_to_num(pair.relief[rows, cols]))[None, None].float())[0, 0].numpy()
+    reach = 3 * max(DETAIL_SIGMAS)   # beyond the zero padding's reach
+    inner = np.zeros(z.shape, bool)
+    inner[reach:-reach, reach:-reach] = True
+    use = inner & pair.masks["train"][rows, cols] & ~np.isnan(pair.relief[rows, cols]) \
+        & (slope_degrees(pair.dem[rows, cols], pair.cell_size) > 5)
+    # Lambert shadings at one altitude span only three directions (p, q, 1 over |n|): the smallest
+    # weights that fit, not huge ones cancelling
+    weights, *_ = np.linalg.lstsq(lights[:, use].T.astype(np.float64), relief[use], rcond=1e-3)
+    with torch.no_grad():
+        model.mix.weight.copy_(torch.from_numpy(weights).float().view_as(model.mix.weight))
+    return weights
+
+
 def learning_rate(cfg, step):
     if step < cfg.warmup_steps:
         return cfg.lr * (step + 1) / cfg.warmup_steps
@@ -163,6 +187,8 @@ def train(cfg, out, resume=False, log=sys.stderr):
           f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
 
     model = network(cfg, pair.z_range)
+    if getattr(model, "mix", None) is not None and not resume:
+        print(f"light mix fitted on the train region: {fit_detail_mix(model, pair).round(3)}", file=log)
     # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
     ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
     optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
