@@ -142,3 +142,17 @@ def test_toolbox_dialog_hands_over_parameters_that_run(san_gabriel, tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     assert "dialog: Neural hillshade" in done.stdout and "'PRECISION'" in done.stdout
     assert gdal.Open(str(output)).GetMetadataItem("NEURAL_HILLSHADE_AZIMUTH") == "135"
+
+
+def test_a_model_from_make_train_smoke_shades_through_processing(provider, san_gabriel, tmp_path):
+    """What a cartographer gets from training on their own pair runs in the Toolbox as MODEL_FILE."""
+    pytest.importorskip("torch")
+    from training.train import main as train
+    if not os.path.isdir(os.path.join(HERE, "..", "..", "shared", "data", "interlaken")):
+        pytest.skip("../shared/data/interlaken is absent")
+    train(["--smoke", "--out", str(tmp_path / "smoke")])
+    output = str(tmp_path / "shading.tif")
+    run({"INPUT": san_gabriel, "MODEL_FILE": str(tmp_path / "smoke" / "smoke_test.onnx"), "OUTPUT": output})
+    shading, dataset = read(output)
+    assert dataset.GetMetadata()["NEURAL_HILLSHADE_MODEL"] == "smoke_test"
+    assert shading.min() >= 1 and shading.std() > 1
