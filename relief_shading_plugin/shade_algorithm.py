@@ -52,8 +52,9 @@ on the ground). Stay within 10x of the network's training cell size.</dd>
 <dt>Tile size (advanced)</dt><dd>Input cells of each tile. Empty: large tiles of 768 to 1280
 cells, the size that wastes the fewest cells on this raster (fastest). The model's own size (256) reproduces
 the tiling of the paper.</dd>
-<dt>Precision (advanced)</dt><dd>"auto" runs the model's int8 version, where it has one and the processor has
-int8 instructions (2-3 times faster, shading within a grey level or two); "float" the full-precision model.</dd>
+<dt>Precision (advanced)</dt><dd>"auto" runs a model's int8 version (MODEL.int8.onnx beside it) where
+there is one and the processor has int8 dot-product instructions; "float" always the full-precision model.
+The shipped networks have no int8 version: quantised, they stray too far from the float shading.</dd>
 </dl>
 <p>Method: Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. (2021),
 Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"""

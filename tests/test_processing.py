@@ -1,5 +1,7 @@
 """The algorithm inside QGIS: processing.run, batch, a graphical model, styling, cancel, errors."""
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -147,10 +149,11 @@ def test_toolbox_dialog_hands_over_parameters_that_run(san_gabriel, tmp_path):
 def test_a_model_from_make_train_smoke_shades_through_processing(provider, san_gabriel, tmp_path):
     """What a cartographer gets from training on their own pair runs in the Toolbox as MODEL_FILE."""
     pytest.importorskip("torch")
-    from training.train import main as train
     if not os.path.isdir(os.path.join(HERE, "..", "..", "shared", "data", "interlaken")):
         pytest.skip("../shared/data/interlaken is absent")
-    train(["--smoke", "--out", str(tmp_path / "smoke")])
+    # its own process, as `make train-smoke`: torch's threads and QGIS's exit do not mix
+    subprocess.run([sys.executable, "-m", "training.train", "--smoke", "--out", str(tmp_path / "smoke")],
+                   cwd=os.path.dirname(HERE), check=True, capture_output=True)
     output = str(tmp_path / "shading.tif")
     run({"INPUT": san_gabriel, "MODEL_FILE": str(tmp_path / "smoke" / "smoke_test.onnx"), "OUTPUT": output})
     shading, dataset = read(output)

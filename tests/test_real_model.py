@@ -38,9 +38,7 @@ def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
     paper = shade(dem, tmp_path, "paper", tile_size=256, precision="float")
     large = shade(dem, tmp_path, "large", precision="float")
     valid = paper > 0
-    # issue 4 asks for 2 grey levels; the shipped network reaches 0.3 - 4.3 (its receptive field is
-    # wider than the 50-cell border it was trained with), so this guards against getting worse
-    assert np.abs(paper - large)[valid].mean() <= 5.0
+    assert np.abs(paper - large)[valid].mean() <= 2.0   # grey levels (the shipped network: 0 - 1.9)
     if paper.shape[1] > 400:
         assert seam_ratio(paper, 256) < 1.1 and seam_ratio(large, 256) < 1.1
 

@@ -24,10 +24,11 @@ class Config:
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
     coarse_unet: bool = True       # SlopeShading's U-Net on 2 x 2 cells, the light mix adds the detail
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
+    train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
-    steps: int = 1500
+    steps: int = 750
     lr: float = 1e-3
     lr_final: float = 1e-5         # cosine decay after warm-up (deviation: the paper keeps 1e-3)
     warmup_steps: int = 100

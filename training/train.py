@@ -187,8 +187,10 @@ def train(cfg, out, resume=False, log=sys.stderr):
           f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
 
     model = network(cfg, pair.z_range)
-    if getattr(model, "mix", None) is not None and not resume:
-        print(f"light mix fitted on the train region: {fit_detail_mix(model, pair).round(3)}", file=log)
+    if getattr(model, "mix", None) is not None:
+        if not resume:
+            print(f"light mix fitted on the train region: {fit_detail_mix(model, pair).round(3)}", file=log)
+        model.mix.requires_grad_(cfg.train_mix)
     # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
     ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
     optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)

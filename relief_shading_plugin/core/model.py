@@ -115,8 +115,9 @@ PRECISIONS = ("auto", "float", "int8")
 
 
 def fast_int8_cpu():
-    """Whether the CPU has int8 dot-product instructions (x86 VNNI or AMX, ARM64), where the
-    quantised model runs 2-3x faster than the float one."""
+    """Whether the CPU has int8 dot-product instructions (x86 VNNI or AMX, ARM64), where a quantised
+    model can run faster than the float one (platform.md measured 2-2.6x for a plain U-Net; the int8
+    tool keeps a quantised model only where it stays faithful)."""
     if platform.machine().lower() in ("arm64", "aarch64"):
         return True
     try:
