@@ -23,6 +23,13 @@ def crs_name(srs_wkt):
     return f"EPSG:{code}" if code else srs.GetName()
 
 
+def architecture(cfg):
+    if not cfg.slope_features:
+        return "U-Net (Jenny et al. 2020)"
+    return ("U-Net" + (" on 2 x 2 cells" if cfg.coarse_unet else "") + " with fixed slope features correcting a "
+            "Lambert shading" + ("; detail from a learnt mix of Lambert shadings" if cfg.detail_mix else ""))
+
+
 def export(checkpoint_path, onnx_path, weights="ema_model"):
     state = torch.load(checkpoint_path, weights_only=False)
     cfg = Config(**state["config"])
@@ -46,8 +53,7 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
         "training_steps": state["step"], "width": cfg.channels[0],
         "channels": " ".join(map(str, cfg.channels)), "upsampling": cfg.upsampling,
         "lights": " ".join(map(str, cfg.lights)) if cfg.slope_features else "",
-        "architecture": "U-Net with fixed slope features correcting a Lambert shading" if cfg.slope_features
-        else "U-Net (Jenny et al. 2020)",
+        "architecture": architecture(cfg),
         "z_range": f"{z_min:.3f} {z_max:.3f}", "z_min": f"{z_min:.3f}", "z_max": f"{z_max:.3f}",
         "weights": "exponential moving average" if weights == "ema_model" else "last step",
     }
