@@ -3,11 +3,11 @@
 Five 2x max-pool steps down and five up-sampling steps up, two 3x3 convolutions with ReLU per
 level, skip connections, dropout at every level rising towards the innermost, He initialisation.
 Deviations from the paper: BatchNorm after every convolution (without it this small pair trained
-into dead ReLUs and flat tones; at export it folds into the conv); by default the filters per
-level are set one by one instead of doubling (16 16 32 32 64 64: multiples of 16 suit the CPU's
-vector width, and the deep levels cost as much per cell as the first), and up-sampling is a 1x1
-convolution followed by nearest-neighbour doubling, which onnxruntime keeps in its fast blocked
-layout, where a transposed convolution forces layout changes (the paper's is `upsampling="transposed"`).
+into dead ReLUs and flat tones; at export it folds into the conv); the filters per level are set
+one by one instead of doubling (multiples of 16 suit the CPU's vector width, and the deep levels
+cost as much per cell as the first), and up-sampling is a 1x1 convolution followed by
+nearest-neighbour doubling, which onnxruntime keeps in its fast blocked layout, where a transposed
+convolution forces layout changes (the paper's is `upsampling="transposed"`).
 
 `SlopeShading` (the default, a deviation): the U-Net also sees fixed slope features of its
 input and learns a correction to a Lambert shading, instead of learning slopes from scratch.
@@ -84,10 +84,12 @@ class UNet(nn.Module):
 
 
 DETAIL_SIGMAS = (1, 8)   # cells: the band of the yardstick's r_detail, the detail a cartographer draws
+TRUNCATE = 3             # Gaussian kernels reach 3 sigma
+DETAIL_REACH = TRUNCATE * max(DETAIL_SIGMAS)   # cells a band-pass sees beyond each cell
 
 
 def gaussian(sigma):
-    x = torch.arange(-3 * sigma, 3 * sigma + 1, dtype=torch.float32)
+    x = torch.arange(-TRUNCATE * sigma, TRUNCATE * sigma + 1, dtype=torch.float32)
     k = torch.exp(-x * x / (2 * sigma * sigma))
     return k / k.sum()
 
@@ -101,7 +103,7 @@ def blur(image, sigma, same=True):
 
 def bandpass(image, same=True):
     """Gaussian of sigma 1 minus sigma 8 cells (as the yardstick's r_detail). Without `same`, the
-    result covers the input less 3 * 8 cells on each side."""
+    result covers the input less DETAIL_REACH cells on each side."""
     fine, broad = (blur(image, sigma, same) for sigma in DETAIL_SIGMAS)
     trim = (fine.shape[-1] - broad.shape[-1]) // 2
     return fine - broad if same else fine[..., trim:-trim, trim:-trim] - broad
@@ -125,8 +127,10 @@ class SlopeShading(nn.Module):
     taken instead from a learnt linear mix of the fixed Lambert shadings: the U-Net draws the broad
     forms and the light on each slope, the mix the gullies and crests. With 6 km2 to learn from,
     the U-Net's own detail does not carry over to new terrain (r_detail 0.39 on the validation
-    strip), while a mix fitted on the training region does (0.52). With so little manual relief to learn from, the network starts from a plain
-    shading and spends its training on the cartographer's generalisation and local light.
+    strip), while a mix fitted on the training region does (0.52).
+
+    With so little manual relief to learn from, the network starts from a plain shading and
+    spends its training on the cartographer's generalisation and local light.
 
     `gain` turns steps of normalised elevation per cell into slopes: the training data's
     elevation range over its cell size, so that slopes are true on the training relief. As in the
@@ -177,11 +181,11 @@ class SlopeShading(nn.Module):
 
 def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
-    if not cfg.slope_features and (len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet):
-        raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
                             cfg.upsampling, cfg.detail_mix, cfg.coarse_unet)
+    if len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet:
+        raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
     return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling)
 
 

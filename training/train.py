@@ -29,7 +29,7 @@ from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
-from training.model import DETAIL_SIGMAS, Shader, bandpass, network
+from training.model import DETAIL_REACH, Shader, bandpass, network
 from training.prepare import prepare, slope_degrees
 from training.validate import Validator
 
@@ -90,16 +90,15 @@ class ShadingLoss:
 
     def __init__(self, geometry, detail_weight):
         self.geometry, self.weight = geometry, detail_weight
-        self.reach = 3 * max(DETAIL_SIGMAS)
-        if detail_weight and geometry.border < self.reach:
-            raise ShadingError(f"The detail loss needs a tile border of at least {self.reach} cells, "
+        if detail_weight and geometry.border < DETAIL_REACH:
+            raise ShadingError(f"The detail loss needs a tile border of at least {DETAIL_REACH} cells, "
                                f"not {geometry.border}: make input_size - output_size larger.")
 
     def __call__(self, prediction, target):
         crop = self.geometry.crop
         loss = F.mse_loss(crop(prediction), crop(target))
         if self.weight:
-            o, b = self.geometry.output_size, self.geometry.border - self.reach
+            o, b = self.geometry.output_size, self.geometry.border - DETAIL_REACH
             detail = bandpass(prediction - target, same=False)[..., b:b + o, b:b + o]
             loss = loss + self.weight * detail.square().mean()
         return loss
@@ -116,9 +115,8 @@ def fit_detail_mix(model, pair):
         _, lights = model.slopes_and_lights(torch.from_numpy(z)[None, None])
         lights = bandpass(lights.transpose(0, 1))[:, 0].numpy()
         relief = bandpass(torch.from_numpy(np.nan_to_num(pair.relief[rows, cols]))[None, None].float())[0, 0].numpy()
-    reach = 3 * max(DETAIL_SIGMAS)   # beyond the zero padding's reach
-    inner = np.zeros(z.shape, bool)
-    inner[reach:-reach, reach:-reach] = True
+    inner = np.zeros(z.shape, bool)   # beyond the zero padding's reach
+    inner[DETAIL_REACH:-DETAIL_REACH, DETAIL_REACH:-DETAIL_REACH] = True
     use = inner & pair.masks["train"][rows, cols] & ~np.isnan(pair.relief[rows, cols]) \
         & (slope_degrees(pair.dem[rows, cols], pair.cell_size) > 5)
     # Lambert shadings at one altitude span only three directions (p, q, 1 over |n|): the smallest

@@ -96,10 +96,10 @@ def choose_tiles(info, options, rotation, height, width):
     # no larger than the whole lattice needs, so a small raster is one tile
     enough = rotation.extent + 2 * (native.border + native.blend + SAMPLING_MARGIN)
     enough = -(-enough // SIZE_MULTIPLE) * SIZE_MULTIPLE
-    sizes = {max(native.input_size, min(size, enough)) for size in ([options.tile_size] if options.tile_size
-                                                                     else LARGE_TILES)}
+    candidates = [options.tile_size] if options.tile_size else LARGE_TILES
+    sizes = sorted({max(native.input_size, min(size, enough)) for size in candidates})
     raster = lattice_polygon(rotation, Window(0, 0, height, width))
-    return min((native.resized(size) for size in sorted(sizes)), key=lambda tiles: computed_cells(tiles, raster))
+    return min((native.resized(size) for size in sizes), key=lambda tiles: computed_cells(tiles, raster))
 
 
 def lattice_polygon(rotation, window, margin=SAMPLING_MARGIN):
