@@ -157,3 +157,46 @@ def test_int8_sibling_is_used_where_the_cpu_runs_it_faster(tmp_path):
     assert model_file(float_model, "float") == float_model and model_file(float_model, "int8") == int8_model
     with pytest.raises(ShadingError, match="is not one of auto, float, int8"):
         model_file(float_model, "fp16")
+
+
+def _spellings(dem_path, tmp_path):
+    """The DEM's own path, another spelling of it, a symlink and a hard link to it."""
+    link, hard = tmp_path / "link.tif", tmp_path / "hard.tif"
+    link.symlink_to(dem_path)
+    os.link(dem_path, hard)
+    return {"same path": dem_path, "other spelling": str(tmp_path / "." / ".." / tmp_path.name / "dem.tif"),
+            "symlink": str(link), "hard link": str(hard)}
+
+
+@pytest.mark.parametrize("spelling", ["same path", "other spelling", "symlink", "hard link"])
+def test_output_never_replaces_the_input(san_gabriel, tmp_path, spelling):
+    dem_path = str(tmp_path / "dem.tif")
+    with open(san_gabriel, "rb") as source, open(dem_path, "wb") as copy:
+        copy.write(source.read())
+    before = open(dem_path, "rb").read()
+    output = _spellings(dem_path, tmp_path)[spelling]
+    with pytest.raises(ShadingError, match="is the input DEM .*would destroy it. Choose another output"):
+        shade_dem(dem_path, output, LAMBERT)
+    assert open(dem_path, "rb").read() == before
+    assert not [name for name in os.listdir(tmp_path) if "partial" in name]
+
+
+def test_output_never_replaces_a_file_of_a_vrt(san_gabriel, tmp_path):
+    """A VRT's source raster is part of the input too (a copy: never aim a test's output at shared data)."""
+    from osgeo import gdal
+    source, vrt = tmp_path / "dem.tif", str(tmp_path / "dem.vrt")
+    source.write_bytes(open(san_gabriel, "rb").read())
+    before = source.read_bytes()
+    gdal.BuildVRT(vrt, [str(source)])
+    with pytest.raises(ShadingError, match="is the input DEM"):
+        shade_dem(vrt, str(source), LAMBERT)
+    assert source.read_bytes() == before
+
+
+def test_output_never_replaces_the_model(san_gabriel, tmp_path, models):
+    model = tmp_path / "model.tif"   # a model named .tif, so only the same-file check can stop it
+    model.write_bytes(open(models["lambert"], "rb").read())
+    before = model.read_bytes()
+    with pytest.raises(ShadingError, match="is the model file"):
+        shade_dem(san_gabriel, str(model), str(model))
+    assert model.read_bytes() == before

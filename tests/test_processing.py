@@ -118,6 +118,15 @@ def test_errors_reach_the_user(provider, san_gabriel, tmp_path):
     assert os.listdir(tmp_path) == []
 
 
+def test_output_set_to_the_input_dem_is_refused(provider, san_gabriel, tmp_path):
+    dem_path = tmp_path / "dem.tif"
+    dem_path.write_bytes(open(san_gabriel, "rb").read())
+    before = dem_path.read_bytes()
+    with pytest.raises(QgsProcessingException, match="is the input DEM .*would destroy it"):
+        run({"INPUT": str(dem_path), "OUTPUT": str(dem_path)})
+    assert dem_path.read_bytes() == before and os.listdir(tmp_path) == ["dem.tif"]
+
+
 def test_log_names_model_ranges_cells_and_time(provider, san_gabriel, tmp_path):
     class Log(QgsProcessingFeedback):
         lines = []

@@ -61,3 +61,12 @@ def test_errors_reach_the_shell(installed, tmp_path):
 def test_help_speaks_to_cartographers(installed):
     done = qgis_process(["help", "neuralhillshade:shade"], *installed)
     assert "Neural hillshade" in done.stdout and "K max" in done.stdout and "AZIMUTH" in done.stdout
+
+
+def test_output_set_to_the_input_dem_is_refused_from_the_shell(installed, tmp_path):
+    dem_path = tmp_path / "dem.tif"
+    dem_path.write_bytes(open(dem("mount_st_helens_volcano_30m"), "rb").read())
+    before = dem_path.read_bytes()
+    done, _ = shade({"INPUT": str(dem_path), "OUTPUT": str(dem_path)}, *installed, check=False)
+    assert done.returncode != 0 and "would destroy it" in done.stdout + done.stderr
+    assert dem_path.read_bytes() == before and os.listdir(tmp_path) == ["dem.tif"]

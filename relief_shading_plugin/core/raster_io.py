@@ -38,6 +38,24 @@ def open_elevation(path, band_index):
     return dataset
 
 
+def _same_file(a, b):
+    """Whether two paths name one file: the same path spelt otherwise, a symlink or a hard link."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:   # one of them does not exist (yet)
+        return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
+
+
+def refuse_overwriting(output_path, dataset, model_paths):
+    """Stop before any work if the output would replace the DEM (or a file it is made of) or a model."""
+    protected = [("the input DEM", path) for path in dataset.GetFileList() or []]
+    protected += [("the model file", path) for path in model_paths]
+    for what, path in protected:
+        if _same_file(str(output_path), path):
+            raise ShadingError(f"The output {output_path} is {what} {path}: writing the shading there would "
+                               "destroy it. Choose another output file.")
+
+
 class Elevations:
     """The DEM on the shading grid: elevations with holes filled, and which cells hold data."""
 

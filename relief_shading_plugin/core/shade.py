@@ -18,7 +18,7 @@ from .errors import ShadingError
 from .grid import ground_cells, metres_per_cell, native_grid, shading_grid
 from .model import load_model, model_file
 from .normalise import check_k_range, check_z_range, normalise_elevation
-from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, resampled
+from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, refuse_overwriting, resampled
 from .rotation import Rotation, sample, sample_axes
 from .tiling import SIZE_MULTIPLE, TileGeometry
 from .windows import Window, windows
@@ -261,7 +261,9 @@ def _shade_windows(plan, shader, elevations, writer, report):
 def _shade(input_path, output_path, model_path, options, report, workdir):
     started = time.perf_counter()
     dataset = open_elevation(input_path, options.band)
-    model = load_model(model_file(model_path, options.precision))
+    running = model_file(model_path, options.precision)
+    refuse_overwriting(output_path, dataset, {model_path, running})
+    model = load_model(running)
     info = model.info
     azimuth, k_range = _light_and_range(info, options)
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
