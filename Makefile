@@ -41,6 +41,7 @@ package: setup
 	find build/$(PLUGIN) -name __pycache__ -prune -exec rm -rf {} +
 	cd build && ../$(PYTHON) -m zipfile -c ../dist/$(PLUGIN).zip $(PLUGIN)
 	@echo "wrote dist/$(PLUGIN).zip"
+	$(PYTHON) scripts/plugins_xml.py dist/$(PLUGIN).zip $(if $(PLUGINS_URL),--base-url $(PLUGINS_URL))
 
 test: setup package
 	$(PYTHON) -m pytest -q

@@ -1,7 +1,7 @@
 """The Processing algorithm "Neural hillshade": a thin adapter from parameters to core.shade_dem."""
 import os
 
-from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessing, QgsProcessingAlgorithm,
+from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessingAlgorithm,
                        QgsProcessingException, QgsProcessingLayerPostProcessorInterface,
                        QgsProcessingParameterBand, QgsProcessingParameterDefinition,
                        QgsProcessingParameterEnum, QgsProcessingParameterFile,
@@ -22,42 +22,80 @@ else:
     INTEGER, DOUBLE = QgsProcessingParameterNumber.Type.Integer, QgsProcessingParameterNumber.Type.Double
     ADVANCED = QgsProcessingParameterDefinition.Flag.FlagAdvanced
 
-HELP = """<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on
-hand-drawn shading generalises the terrain, turns the light locally to model each landform and gives
-high mountains more contrast than lowlands. The result is a grey image (1 = darkest, 255 = white,
-0 = no data) on the grid of the elevation model, ready to multiply over a map.</p>
-<h3>Controls</h3>
-<dl>
-<dt>Elevation model, band</dt><dd>Any DEM GDAL reads, in a projected or geographic CRS. Holes (nodata) are
-filled for shading and stay empty in the result.</dd>
-<dt>Model / custom model file</dt><dd>The network that shades. The shipped network learnt from
-swisstopo's 1:100,000 relief; "analytic_lambert" is a plain Lambert shading, not a network. A custom
-.onnx file, e.g. one trained with <i>make train</i> on your own manual relief, overrides the choice.</dd>
-<dt>Light azimuth</dt><dd>Where the light comes from, in degrees clockwise from north. Empty: the direction
-the network was trained with (315, upper left, the cartographic convention). The DEM is turned, shaded
-and turned back, so the network's style is kept for any direction; 135 lights from the lower right
-(which makes relief look inverted to most readers).</dd>
-<dt>K min / K max (relative elevation range)</dt><dd>The network gives high terrain more contrast than low
-terrain, judged by elevation on a 0-1 scale. Empty: the model's range (0-1), right for mountains. For
-lowlands or rounded hills lower K max: at 0.2 the network treats the terrain as low, soft country and
-shades it with gentle transitions instead of craggy alpine contrast. Raise K min (e.g. 0.3) for high
-terrain without lowland.</dd>
-<dt>Z min / Z max</dt><dd>The elevations mapped to K min and K max. Empty: the DEM's own lowest and highest
-elevation. Give the same values to adjacent DEMs shaded separately so that their tones match.</dd>
-<dt>Cell size</dt><dd>Resamples the DEM to cells of this many metres before shading; the result has these
-cells. Coarser cells remove small landforms: the network then generalises as for a smaller map scale
-(e.g. 50 m for 1:250,000). Empty: the DEM's own resolution (geographic DEMs are resampled to cells square
-on the ground). Stay within 10x of the network's training cell size.</dd>
-<dt>Blending (advanced)</dt><dd>Width in cells of the seam where neighbouring tiles cross-fade.</dd>
-<dt>Tile size (advanced)</dt><dd>Input cells of each tile. Empty: large tiles of 768 to 1280
-cells, the size that wastes the fewest cells on this raster (fastest). The model's own size (256) reproduces
-the tiling of the paper.</dd>
-<dt>Precision (advanced)</dt><dd>"auto" runs a model's int8 version (MODEL.int8.onnx beside it) where
-there is one and the processor has int8 dot-product instructions; "float" always the full-precision model.
-The shipped networks have no int8 version: quantised, they stray too far from the float shading.</dd>
-</dl>
-<p>Method: Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. (2021),
-Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"""
+# the light every shipped network was trained with (upper left, the cartographic convention); the
+# Toolbox shows it for AZIMUTH, while an AZIMUTH left out or NULL takes the light of the model itself
+CARTOGRAPHIC_LIGHT = 315
+
+# Each parameter's label, short as in QGIS's own dialogs (with QGIS's " [optional]" at most 50
+# characters), and its help in a cartographer's words: QGIS shows the help as the label's tooltip, and
+# the help panel lists the same texts. Each text is one line, as QGIS makes a paragraph of every line.
+PARAMETERS = (
+    ("INPUT", "Elevation layer",
+     "The elevation model (DEM) to shade: any raster GDAL reads, in a projected or geographic CRS. Holes "
+     "(nodata) are filled for shading and stay empty in the result."),
+    ("BAND", "Band number", "The band of the elevation layer that holds the elevations."),
+    ("MODEL", "Shading model",
+     "The network that shades. The shipped network learnt from swisstopo's hand-drawn 1:100,000 relief; "
+     "\"analytic_lambert\" is a plain Lambert shading, not a network."),
+    ("MODEL_FILE", "Custom model file (.onnx)",
+     "A model of your own instead of the shading model above, e.g. one trained with make train on "
+     "your own manual relief."),
+    ("AZIMUTH", "Azimuth of the light",
+     f"Where the light comes from, in degrees clockwise from north. {CARTOGRAPHIC_LIGHT} lights from the "
+     "upper left, the cartographic convention and the light the shipped networks were trained with; "
+     "left empty, the light a model was trained with. The elevation model is turned, shaded and turned "
+     "back, so the network keeps its style for any direction; 135 lights from the lower right, which "
+     "makes relief look inverted to most readers."),
+    ("K_MIN", "Lowest relative elevation K min (0-1)",
+     "The network gives high terrain more contrast than low terrain, judging height on a scale from 0 to "
+     "1; K min and K max are where the lowest and the highest point of the elevation model lie on it. "
+     "Empty: chosen from the elevation model's own relief and cell size, so that the network sees slopes "
+     "about as steep as they are: lowlands shade softly, high mountains keep their contrast. Set them to "
+     "override: raise K min (e.g. 0.3) for high terrain without lowland."),
+    ("K_MAX", "Highest relative elevation K max (0-1)",
+     "Where the highest point lies on the 0-1 scale of K min. Empty: chosen from the relief, as K min. "
+     "Set it lower for softer shading: at 0.2 the network treats the terrain as low, rounded country and "
+     "shades it with gentle transitions instead of craggy alpine contrast."),
+    ("Z_MIN", "Elevation mapped to K min (Z min)",
+     "Empty: the lowest elevation of the layer. Give both Z min and Z max, or neither. Shade adjacent "
+     "elevation models with the same Z min, Z max, K min and K max so that their tones match."),
+    ("Z_MAX", "Elevation mapped to K max (Z max)", "Empty: the highest elevation of the layer."),
+    ("CELL_SIZE", "Cell size (metres)",
+     "Resamples the elevation model to cells of this size before shading; the result has these cells. "
+     "Coarser cells remove small landforms: the network then generalises as for a smaller map scale (e.g. "
+     "50 m for 1:250,000). Empty: the layer's own cells (geographic layers are resampled to cells square "
+     "on the ground). Stay within 10 times the network's training cell size."),
+    ("BLEND", "Tile blending width (cells)",
+     "The network shades tile by tile; this is the width of the seam where neighbouring tiles cross-fade."),
+    ("TILE_SIZE", "Tile size (cells)",
+     "Input cells of each tile, a multiple of 32. Empty: large tiles of 768 to 1280 cells, the size that "
+     "wastes the fewest cells on this layer (fastest). The model's own size (256) reproduces the tiling "
+     "of the paper."),
+    ("PRECISION", "Precision",
+     "\"auto\" runs a model's int8 version (MODEL.int8.onnx beside it) where there is one and the "
+     "processor has int8 dot-product instructions; \"float\" always the full-precision model. The shipped "
+     "networks have no int8 version: quantised, they stray too far from the float shading."),
+    ("OUTPUT", "Neural hillshade",
+     "An 8-bit GeoTIFF on the grid and in the CRS of the elevation model: 1 darkest, 255 white, 0 no data. "
+     "It opens grey and transparent where there is no data, in Multiply blend mode: put it above your map "
+     "layers."),
+)
+LABELS = {name: label for name, label, _ in PARAMETERS}
+HELPS = {name: text for name, _, text in PARAMETERS}
+ADVANCED_PARAMETERS = ("BLEND", "TILE_SIZE", "PRECISION")
+
+HELP = "\n".join((
+    "<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on "
+    "hand-drawn shading generalises the terrain, turns the light locally to model each landform and gives "
+    "high mountains more contrast than lowlands. The result is a grey image on the grid of the elevation "
+    "model, ready to multiply over a map.</p>",
+    "<h3>Parameters</h3>",
+    "<dl>",
+    *(f"<dt>{label}{', advanced' if name in ADVANCED_PARAMETERS else ''}</dt><dd>{text}</dd>"
+      for name, label, text in PARAMETERS),
+    "</dl>",
+    "<p>Method: Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. "
+    "(2021), Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"))
 
 
 class GreyShadingStyle(QgsProcessingLayerPostProcessorInterface):
@@ -93,13 +131,12 @@ class FeedbackReport(Report):
         return self.feedback.isCanceled()
 
 
-def _optional_number(name, description, help_text, minimum=None, maximum=None, integer=False):
-    parameter = QgsProcessingParameterNumber(name, description, INTEGER if integer else DOUBLE, None, True)
+def _optional_number(name, minimum=None, maximum=None, integer=False):
+    parameter = QgsProcessingParameterNumber(name, LABELS[name], INTEGER if integer else DOUBLE, None, True)
     if minimum is not None:
         parameter.setMinimum(minimum)
     if maximum is not None:
         parameter.setMaximum(maximum)
-    parameter.setHelp(help_text)
     return parameter
 
 
@@ -130,38 +167,30 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.models = shipped_models()
-        self.addParameter(QgsProcessingParameterRasterLayer("INPUT", "Elevation model (DEM)"))
-        # optional, so that qgis_process applies the default of band 1 when BAND is not given
-        self.addParameter(QgsProcessingParameterBand("BAND", "Band", 1, "INPUT", optional=True))
-        model = QgsProcessingParameterEnum("MODEL", "Model", list(self.models), False,
-                                           next(iter(self.models), None), False, True)
-        model.setHelp("A shipped model, by name.")
-        self.addParameter(model)
-        self.addParameter(QgsProcessingParameterFile(
-            "MODEL_FILE", "Custom model file (.onnx), instead of the model above", extension="onnx",
-            optional=True))
-        self.addParameter(_optional_number("AZIMUTH", "Light azimuth, degrees clockwise from north [empty: the "
-                                           "model's, 315 = upper left]", "Direction the light comes from.", 0, 360))
-        self.addParameter(_optional_number("K_MIN", "K min: relative elevation of the lowest point, 0-1 "
-                                           "[empty: the model's]", "Raise for high terrain without lowland.", 0, 1))
-        self.addParameter(_optional_number("K_MAX", "K max: relative elevation of the highest point, 0-1 "
-                                           "[empty: the model's; 0.2 softens lowlands]",
-                                           "Lower for lowlands and rounded hills.", 0, 1))
-        self.addParameter(_optional_number("Z_MIN", "Z min: elevation mapped to K min [empty: the DEM's lowest]",
-                                           "Same value for adjacent DEMs so their shadings match."))
-        self.addParameter(_optional_number("Z_MAX", "Z max: elevation mapped to K max [empty: the DEM's "
-                                           "highest]", "Same value for adjacent DEMs so their shadings match."))
-        self.addParameter(_optional_number("CELL_SIZE", "Cell size in metres [empty: the DEM's own]",
-                                           "Coarser cells generalise the shading."))
+        azimuth = _optional_number("AZIMUTH", 0, 360)
+        azimuth.setGuiDefaultValueOverride(CARTOGRAPHIC_LIGHT)   # the dialog shows 315, not "Not set"
         for parameter in (
-                QgsProcessingParameterNumber("BLEND", "Blending width between tiles, cells", INTEGER, 20, False, 0),
-                _optional_number("TILE_SIZE", "Tile size, input cells (multiple of 32) [empty: large tiles]",
-                                 "256 reproduces the paper's tiling.", 32, None, integer=True),
-                QgsProcessingParameterEnum("PRECISION", "Precision", list(PRECISIONS), False, "auto", False,
-                                           True)):
-            parameter.setFlags(parameter.flags() | ADVANCED)
+                QgsProcessingParameterRasterLayer("INPUT", LABELS["INPUT"]),
+                # optional, so that qgis_process applies the default of band 1 when BAND is not given
+                QgsProcessingParameterBand("BAND", LABELS["BAND"], 1, "INPUT", optional=True),
+                QgsProcessingParameterEnum("MODEL", LABELS["MODEL"], list(self.models), False,
+                                           next(iter(self.models), None), False, True),
+                QgsProcessingParameterFile("MODEL_FILE", LABELS["MODEL_FILE"], extension="onnx", optional=True),
+                azimuth,
+                _optional_number("K_MIN", 0, 1),
+                _optional_number("K_MAX", 0, 1),
+                _optional_number("Z_MIN"),
+                _optional_number("Z_MAX"),
+                _optional_number("CELL_SIZE"),
+                QgsProcessingParameterNumber("BLEND", LABELS["BLEND"], INTEGER, 20, False, 0),
+                _optional_number("TILE_SIZE", 32, integer=True),
+                QgsProcessingParameterEnum("PRECISION", LABELS["PRECISION"], list(PRECISIONS), False, "auto",
+                                           False, True),
+                QgsProcessingParameterRasterDestination("OUTPUT", LABELS["OUTPUT"])):
+            parameter.setHelp(HELPS[parameter.name()])
+            if parameter.name() in ADVANCED_PARAMETERS:
+                parameter.setFlags(parameter.flags() | ADVANCED)
             self.addParameter(parameter)
-        self.addParameter(QgsProcessingParameterRasterDestination("OUTPUT", "Neural hillshade"))
 
     def _model_path(self, parameters, context):
         custom = self.parameterAsFile(parameters, "MODEL_FILE", context)

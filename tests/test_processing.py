@@ -1,5 +1,7 @@
 """The algorithm inside QGIS: processing.run, batch, a graphical model, styling, cancel, errors."""
+import json
 import os
+import re
 import subprocess
 import sys
 
@@ -10,9 +12,9 @@ from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingExcept
                        QgsProcessingModelAlgorithm, QgsProject, QgsRasterLayer)
 from qgis.PyQt.QtGui import QPainter
 
-from rasters import dem, read
+from rasters import crop_dem, dem, read, write_dem
 from relief_shading_plugin.provider import NeuralHillshadeProvider
-from relief_shading_plugin.shade_algorithm import ShadeAlgorithm
+from relief_shading_plugin.shade_algorithm import HELPS, ShadeAlgorithm
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -32,14 +34,25 @@ def run(parameters, feedback=None):
     return processing.run("neuralhillshade:shade", parameters, feedback=feedback or QgsProcessingFeedback())
 
 
+NAMES = ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "BLEND",
+         "TILE_SIZE", "PRECISION", "OUTPUT"]
+
+
 def test_algorithm_is_registered_with_help(provider):
     algorithm = QgsApplication.processingRegistry().algorithmById("neuralhillshade:shade")
     assert algorithm.displayName() == "Neural hillshade" and provider.name() == "Neural Hillshade"
-    names = [p.name() for p in algorithm.parameterDefinitions()]
-    assert names == ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX",
-                     "CELL_SIZE", "BLEND", "TILE_SIZE", "PRECISION", "OUTPUT"]
+    assert [p.name() for p in algorithm.parameterDefinitions()] == NAMES
     assert "analytic_lambert" in algorithm.parameterDefinition("MODEL").options()
     assert "at 0.2" in algorithm.shortHelpString() and "Coarser cells" in algorithm.shortHelpString()
+    for parameter in algorithm.parameterDefinitions():   # the tooltip of each label explains it
+        assert len(parameter.help()) > 20 and parameter.help() in algorithm.shortHelpString()
+
+
+def test_help_has_no_line_break_inside_a_paragraph():
+    """QGIS's help panel makes a paragraph of every line: a line break inside a sentence would cut it."""
+    blocks = re.findall(r"<(p|dd)>(.*?)</\1>", ShadeAlgorithm().shortHelpString(), re.S)
+    assert len(blocks) == len(NAMES) + 2
+    assert [text for _, text in blocks if "\n" in text] == []
 
 
 def test_every_parameter(provider, san_gabriel, tmp_path, models):
@@ -60,10 +73,12 @@ def test_every_parameter(provider, san_gabriel, tmp_path, models):
 def test_defaults_come_from_the_model(provider, san_gabriel, tmp_path):
     """Unset optional values, as absent keys or as the NULL a graphical model passes, take the defaults."""
     from qgis.core import NULL
-    output = str(tmp_path / "shading.tif")
-    run({"INPUT": san_gabriel, "AZIMUTH": NULL, "K_MIN": NULL, "OUTPUT": output})
-    metadata = gdal.Open(output).GetMetadata()
-    assert metadata["NEURAL_HILLSHADE_AZIMUTH"] == "315" and metadata["NEURAL_HILLSHADE_K_RANGE"] == "0 1"
+    absent, null = str(tmp_path / "absent.tif"), str(tmp_path / "null.tif")
+    run({"INPUT": san_gabriel, "OUTPUT": absent})
+    run({"INPUT": san_gabriel, "AZIMUTH": NULL, "K_MIN": NULL, "K_MAX": NULL, "OUTPUT": null})
+    metadata = [gdal.Open(path).GetMetadata() for path in (absent, null)]
+    assert metadata[0]["NEURAL_HILLSHADE_AZIMUTH"] == metadata[1]["NEURAL_HILLSHADE_AZIMUTH"] == "315"   # the model's
+    assert metadata[0]["NEURAL_HILLSHADE_K_RANGE"] == metadata[1]["NEURAL_HILLSHADE_K_RANGE"]
 
 
 def test_batch_of_two_dems(provider, tmp_path):
@@ -88,17 +103,27 @@ def test_graphical_model_chains_the_algorithm(provider, san_gabriel, tmp_path):
     assert "Mean" in open(statistics).read()
 
 
-def test_result_opens_as_grey_shading_to_multiply(provider, san_gabriel, tmp_path):
+def test_result_opens_as_grey_shading_to_multiply_with_holes_transparent(provider, san_gabriel, tmp_path):
     import processing
+    elevation, _ = read(crop_dem(san_gabriel, tmp_path / "crop.tif", 300, 100, 200, 160))
+    elevation[40:80, 50:120] = -9999   # a hole in the DEM
+    source = write_dem(tmp_path / "holed.tif", elevation, nodata=-9999)
     output = str(tmp_path / "shading.tif")
     context = QgsProcessingContext()
     context.setProject(QgsProject.instance())
-    processing.runAndLoadResults("neuralhillshade:shade", {"INPUT": san_gabriel, "OUTPUT": output}, context=context)
+    processing.runAndLoadResults("neuralhillshade:shade", {"INPUT": source, "OUTPUT": output}, context=context)
     layer = next(layer for layer in QgsProject.instance().mapLayers().values()
                  if isinstance(layer, QgsRasterLayer) and layer.source() == output)
     assert layer.renderer().type() == "singlebandgray"
     assert layer.renderer().contrastEnhancement().minimumValue() == 1
     assert layer.blendMode() == QPainter.CompositionMode.CompositionMode_Multiply
+    # what the map draws: grey, opaque where there is terrain, transparent in the hole (nodata 0)
+    block = layer.renderer().block(1, layer.extent(), 200, 160)
+    pixels = np.array([[block.color(row, col) for col in range(200)] for row in range(160)], np.uint32)
+    alpha, red, green, blue = ((pixels >> shift) & 255 for shift in (24, 16, 8, 0))
+    hole = elevation == -9999
+    assert (alpha[hole] == 0).all() and (alpha[~hole] == 255).all()
+    assert (red == green).all() and (green == blue).all() and red[~hole].std() > 5
     QgsProject.instance().removeMapLayer(layer.id())
 
 
@@ -143,16 +168,39 @@ def test_log_names_model_ranges_cells_and_time(provider, san_gabriel, tmp_path):
     assert isinstance(ShadeAlgorithm().createInstance(), ShadeAlgorithm)
 
 
-def test_toolbox_dialog_hands_over_parameters_that_run(san_gabriel, tmp_path):
-    import subprocess
-    import sys
-    output = tmp_path / "dialog.tif"
+@pytest.fixture(scope="module")
+def toolbox_dialog(san_gabriel, tmp_path_factory):
+    """QGIS's own Toolbox dialog, offscreen in its own process: what it prints (tests/gui/toolbox_dialog.py),
+    by the line's first word, and the shading it ran."""
+    output = tmp_path_factory.mktemp("dialog") / "dialog.tif"
     done = subprocess.run([sys.executable, os.path.join(HERE, "gui", "toolbox_dialog.py"), san_gabriel, str(output)],
                           capture_output=True, text=True, timeout=300,
                           env=dict(os.environ, QT_QPA_PLATFORM="offscreen"))
     assert done.returncode == 0, done.stderr[-2000:]
-    assert "dialog: Neural hillshade" in done.stdout and "'PRECISION'" in done.stdout
+    lines = (line.partition(": ") for line in done.stdout.splitlines())
+    return {key: value for key, _, value in lines if key in ("widgets", "help", "dialog", "output")}, output
+
+
+def test_toolbox_dialog_hands_over_parameters_that_run(toolbox_dialog):
+    printed, output = toolbox_dialog
+    assert printed["dialog"].startswith("Neural hillshade") and "'PRECISION'" in printed["dialog"]
     assert gdal.Open(str(output)).GetMetadataItem("NEURAL_HILLSHADE_AZIMUTH") == "135"
+
+
+def test_toolbox_dialog_has_short_labels_and_shows_real_defaults(toolbox_dialog):
+    shown = json.loads(toolbox_dialog[0]["widgets"])   # name: [label, spin box text]
+    assert list(shown) == NAMES
+    assert {name: label for name, (label, _) in shown.items() if len(label) > 50} == {}
+    assert float(shown["AZIMUTH"][1]) == 315 and shown["BLEND"][1] == "20"
+    # chosen from the DEM when empty: no invented number
+    assert shown["K_MIN"][1] == shown["K_MAX"][1] == shown["CELL_SIZE"][1] == "Not set"
+    assert shown["K_MIN"][0] == "Lowest relative elevation K min (0-1) [optional]"
+
+
+def test_toolbox_help_panel_shows_each_explanation_as_one_paragraph(toolbox_dialog):
+    lines = json.loads(toolbox_dialog[0]["help"]).splitlines()
+    assert lines[0] == "Neural hillshade" and lines[1].startswith("Draws a relief shading") and lines[1].endswith(".")
+    assert [name for name, text in HELPS.items() if text not in lines] == []
 
 
 def test_a_model_from_make_train_smoke_shades_through_processing(provider, san_gabriel, tmp_path):
