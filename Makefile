@@ -11,12 +11,12 @@ export QT_QPA_PLATFORM := offscreen
 
 DEM ?=
 ARGS ?=
-# the bundled Cumberland Mountains are low, rounded hills: lowered K_MAX, as the paper does for such terrain
-SAMPLE_ARGS := K_MAX=0.25
 CONFIG ?=
 STEPS ?=
+SEED ?=
+MODEL ?=
 
-.PHONY: setup test shade package models train train-smoke bench clean
+.PHONY: setup test shade package models train train-smoke crossval quality bench clean
 
 setup: $(STAMP)
 
@@ -47,10 +47,19 @@ test: setup package
 	$(PYTHON) -m pytest -q
 
 shade: setup package
-	$(PYTHON) scripts/shade.py $(DEM) -- $(if $(DEM),$(ARGS),$(or $(ARGS),$(SAMPLE_ARGS)))
+	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)
 
 train: setup
-	$(PYTHON) -m training.train $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) --out training/runs/interlaken
+	$(PYTHON) -m training.train $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) \
+	  $(if $(SEED),--seed $(SEED)) --out training/runs/interlaken$(SEED)
+
+# cross-validation inside the training region (3 folds), over 3 seeds
+crossval: setup
+	$(PYTHON) -m training.crossval $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) --seeds 1 2 3
+
+# the quality figures of a model with the defaults (yardstick from both DEMs, contrast, sheets)
+quality: setup
+	PYTHONPATH=.:scripts $(PYTHON) scripts/quality.py $(MODEL)
 
 train-smoke: setup
 	$(PYTHON) -m training.train --smoke --out out/train-smoke

@@ -49,13 +49,19 @@ PARAMETERS = (
     ("K_MIN", "Lowest relative elevation K min (0-1)",
      "The network gives high terrain more contrast than low terrain, judging height on a scale from 0 to "
      "1; K min and K max are where the lowest and the highest point of the elevation model lie on it. "
-     "Empty: chosen from the elevation model's own relief and cell size, so that the network sees slopes "
-     "about as steep as they are: lowlands shade softly, high mountains keep their contrast. Set them to "
-     "override: raise K min (e.g. 0.3) for high terrain without lowland."),
+     "Empty: chosen from the terrain, so that the network sees its slopes as steep as they are. Metres "
+     "become K at the rate of the network's training relief (for the shipped network about 1,500 m for K 0 "
+     "to 1 on 10 m cells), times the training cell size over yours, with the relief exaggerated by the "
+     "cube root of the cell ratio for coarser cells (x1.44 on 30 m cells, x2.1 on 90 m); K starts at the "
+     "elevation above sea level, lowered just enough for the highest point to stay at 1. Lowlands thus "
+     "shade softly, high mountains keep their craggy contrast, and separate sheets of one elevation model "
+     "match. The log says which range was chosen and why. Set K min to start the range there instead "
+     "(e.g. 0.3 for high terrain without lowland)."),
     ("K_MAX", "Highest relative elevation K max (0-1)",
-     "Where the highest point lies on the 0-1 scale of K min. Empty: chosen from the relief, as K min. "
-     "Set it lower for softer shading: at 0.2 the network treats the terrain as low, rounded country and "
-     "shades it with gentle transitions instead of craggy alpine contrast."),
+     "Where the highest point lies on the 0-1 scale of K min. Empty: chosen from the terrain, as K min; "
+     "given alone, the chosen range ends there. Set K min and K max both to take full control, as in the "
+     "paper: at K 0 to 0.2 the network treats the terrain as low, rounded country and shades it with "
+     "gentle transitions instead of craggy alpine contrast."),
     ("Z_MIN", "Elevation mapped to K min (Z min)",
      "Empty: the lowest elevation of the layer. Give both Z min and Z max, or neither. Shade adjacent "
      "elevation models with the same Z min, Z max, K min and K max so that their tones match."),
@@ -64,7 +70,8 @@ PARAMETERS = (
      "Resamples the elevation model to cells of this size before shading; the result has these cells. "
      "Coarser cells remove small landforms: the network then generalises as for a smaller map scale (e.g. "
      "50 m for 1:250,000). Empty: the layer's own cells (geographic layers are resampled to cells square "
-     "on the ground). Stay within 10 times the network's training cell size."),
+     "on the ground). At most 4 times finer than the layer's own cells (finer cells add no terrain, only "
+     "work); stay within 10 times the network's training cell size."),
     ("BLEND", "Tile blending width (cells)",
      "The network shades tile by tile; this is the width of the seam where neighbouring tiles cross-fade."),
     ("TILE_SIZE", "Tile size (cells)",

@@ -200,3 +200,40 @@ def test_output_never_replaces_the_model(san_gabriel, tmp_path, models):
     with pytest.raises(ShadingError, match="is the model file"):
         shade_dem(san_gabriel, str(model), str(model))
     assert model.read_bytes() == before
+
+
+def test_cell_size_far_finer_than_the_dem_is_refused(san_gabriel, out_dir):
+    """0.5 m cells on a 30 m DEM would start 2.8e9 cells of work and add no terrain."""
+    fails(san_gabriel, out_dir, r"CELL_SIZE 0.5 m is more than 4 times finer than the DEM's cells of 30 m.*"
+                                r"at least 7.5 m", cell_size=0.5)
+    shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(cell_size=7.5))   # the limit runs
+
+
+class Messages(Report):
+    def __init__(self):
+        self.infos, self.warnings = [], []
+
+    def info(self, message):
+        self.infos.append(message)
+
+    def warning(self, message):
+        self.warnings.append(message)
+
+
+def test_a_raster_too_small_to_shade_meaningfully_is_named(san_gabriel, tmp_path, out_dir):
+    from rasters import crop_dem
+    report = Messages()
+    shade_dem(crop_dem(san_gabriel, tmp_path / "tiny.tif", 500, 300, 7, 5), str(out_dir / "out.tif"), LAMBERT,
+              report=report)
+    assert any("only 7 x 5 cells: too small" in w for w in report.warnings)
+    report = Messages()
+    shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, report=report)
+    assert not any("too small" in w for w in report.warnings)
+
+
+def test_the_log_states_the_work_up_front_and_its_time_after_the_first_tile(san_gabriel, out_dir):
+    report = Messages()
+    shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(tile_size=256), report)
+    plan = next(i for i, line in enumerate(report.infos) if line.startswith("Shading 769,671 cells:"))
+    estimate = next(i for i, line in enumerate(report.infos) if line.startswith("The first tile took"))
+    assert plan < estimate and "tiles on this computer" in report.infos[estimate]

@@ -23,7 +23,7 @@ from training.validate import Validator, write_geotiff
 SHARED = os.path.join(ROOT, "..", "shared")
 INTERLAKEN = os.path.join(SHARED, "data", "interlaken")
 DEM, RELIEF = os.path.join(INTERLAKEN, "dem_dhm25_25m.tif"), os.path.join(INTERLAKEN, "relief_smr100_5m.tif")
-TRAIN, VALIDATION = Config.train_region, Config.validation_region
+TRAIN, VALIDATION = Config().sources[0]["train_region"], Config.validation_region
 pytestmark = pytest.mark.skipif(not os.path.isdir(INTERLAKEN), reason="../shared/data/interlaken is absent")
 
 
@@ -82,11 +82,11 @@ def test_window_sums_match_brute_force():
 
 def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
     cfg = Config(flat_tile_rate=0.3, flat_shift_rate=0.3, batch_size=16)
-    sampler = Sampler(pair, TileGeometry(256, 156), cfg)
-    assert (sampler.positions[:, 1] + 256 <= 625).all()          # never a validation cell, even as input
+    sampler = Sampler([(pair, 1.0)], TileGeometry(256, 156), cfg, pair.z_range)
+    assert (sampler.sources[0]["positions"][:, 1] + 256 <= 625).all()   # never a validation cell, even as input
     assert len(sampler.near_flat) and sampler.flat_tone == pytest.approx(0.77, abs=0.05)
-    x, y = sampler.batch(np.random.default_rng(0))
-    assert x.shape == y.shape == (16, 1, 256, 256)   # the loss crops, after band-passing the target
+    x, y, w = sampler.batch(np.random.default_rng(0))
+    assert x.shape == y.shape == w.shape == (16, 1, 256, 256)   # the loss crops, after band-passing the target
     flat = [i for i in range(16) if x[i].max() == x[i].min()]
     assert flat and all(torch.all(y[i] == sampler.flat_tone) for i in flat)
     assert 0.0 <= x.min() and x.max() <= 1.0
@@ -94,11 +94,11 @@ def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
 
 def test_transposed_tiles_keep_elevation_and_relief_aligned(pair):
     geometry = TileGeometry(256, 156)
-    plain = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0)
-                    ).tile(np.random.default_rng(5))
-    swapped = Sampler(pair, geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1)
-                      ).tile(np.random.default_rng(5))
-    assert np.array_equal(plain[0].T, swapped[0]) and np.array_equal(plain[1].T, swapped[1])
+    plain = Sampler([(pair, 0.0)], geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0),
+                    pair.z_range).tile(np.random.default_rng(5))
+    swapped = Sampler([(pair, 0.0)], geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1),
+                      pair.z_range).tile(np.random.default_rng(5))
+    assert all(np.array_equal(a.T, b) for a, b in zip(plain, swapped))
 
 
 def test_unet_is_fully_convolutional_and_shader_crops_and_clips():
@@ -158,7 +158,7 @@ def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the
 
 def test_light_mix_is_fitted_to_the_train_regions_detail_only(pair):
     net = network(Config(), pair.z_range)
-    weights = fit_detail_mix(net, pair)
+    weights = fit_detail_mix(net, [pair], pair.z_range)
     assert np.abs(weights).max() < 2, "small weights, not collinear ones cancelling"
     assert torch.equal(net.mix.weight.flatten(), torch.from_numpy(weights).float())
     rows, cols = pair.window("train")
@@ -233,3 +233,30 @@ def test_exported_model_matches_torch_on_a_real_dem_and_loads_in_the_plugin(smok
     assert (meta["input_tile_size"], meta["output_tile_size"], meta["cell_size_m"]) == ("160", "60", "10")
     assert meta["attribution"] == "Source: Federal Office of Topography swisstopo"
     assert meta["training_steps"] == "6" and meta["width"] == "4" and len(meta["z_range"].split()) == 2
+
+
+def tile_extents(sampler, pairs, size=256):
+    """(xmin, ymin, xmax, ymax) of every input tile the sampler can draw, per pair."""
+    for source, (pair, _) in zip(sampler.sources, pairs):
+        x0, cell, _, y0, _, _ = pair.geotransform
+        r, c = source["positions"][:, 0], source["positions"][:, 1]
+        yield x0 + c * cell, y0 - (r + size) * cell, x0 + (c + size) * cell, y0 - r * cell
+
+
+@pytest.mark.parametrize("holdout", [None, 0, 1, 2])
+def test_training_tiles_never_touch_the_validation_region_or_a_held_out_fold(holdout):
+    """Both DEM sources train west of E 2 635 000 only; a held-out fold is left out by whole input tiles."""
+    from training.train import fold_region, training_pairs, training_range
+    cfg = Config(holdout=holdout)
+    pairs, validation = training_pairs(cfg)
+    sampler = Sampler(pairs, TileGeometry(256, 156), cfg, training_range([p for p, _ in pairs]))
+    for xmin, ymin, xmax, ymax in tile_extents(sampler, pairs):
+        assert (xmax <= 2635000).all()
+        if holdout is not None:
+            _, fold_min, _, fold_max = fold_region(cfg, holdout)
+            assert ((ymax <= fold_min) | (ymin >= fold_max)).all()
+    covered = {"dem_dhm25_25m.tif", "dem_terraintiles_25m.tif"} if holdout != 0 else {"dem_terraintiles_25m.tif"}
+    name = "yardstick strip" if holdout is None else f"fold {holdout}"
+    assert set(validation) == ({f"{name}, dem_dhm25_25m.tif"} if holdout is None
+                               else {f"{name}, {dem}" for dem in covered})
+    assert sum(len(source["positions"]) for source in sampler.sources) > 10000

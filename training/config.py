@@ -3,17 +3,33 @@ import dataclasses
 import json
 import os
 from dataclasses import dataclass
+from typing import Optional
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-INTERLAKEN = os.path.join(ROOT, "..", "shared", "data", "interlaken")
+INTERLAKEN = os.path.join(ROOT, "training", "data")   # swisstopo's pair, committed (see its README)
+DHM25 = os.path.join(INTERLAKEN, "dem_dhm25_25m.tif")
+TERRAIN_TILES = os.path.join(INTERLAKEN, "dem_terraintiles_25m.tif")
+WEST = (2627000, 1165000, 2635000, 1175000)   # all relief west of the validation line E 2 635 000
 
 
 @dataclass
 class Config:
-    dem: str = os.path.join(INTERLAKEN, "dem_dhm25_25m.tif")
     relief: str = os.path.join(INTERLAKEN, "relief_smr100_5m.tif")
-    train_region: object = (2628750, 1170000, 2635000, 1175000)   # bbox or WKT, DEM CRS (EPSG:2056)
+    # DEMs the relief is learnt from, each over its train region (bbox or WKT in the DEM's CRS). The north
+    # is read from both DEMs: the same relief from a crisp and a soft DEM source. flat_weight: weight in
+    # the loss of cells flatter than 2 degrees (Terrain Tiles' lakes lie 1.5 m below their level, and
+    # the relief draws them in other tones in the south: the lakes are learnt from DHM25 alone)
+    sources: tuple = ({"dem": DHM25, "train_region": (2628750, 1170000, 2635000, 1175000), "flat_weight": 1.0},
+                      {"dem": TERRAIN_TILES, "train_region": WEST, "flat_weight": 0.0,
+                       "attribution": "Elevation: Terrain Tiles (SRTM: NASA; EU-DEM: © European Union, "
+                                      "Copernicus Land Monitoring Service; swisstopo)"})
+    dem: str = DHM25               # the DEM of the validation pass, the yardstick's
     validation_region: object = (2635000, 1170000, 2637000, 1175000)
+    # cross-validation: `holdout` names one of `folds` bands (south to north) of `cv_region`, which is
+    # then left out of training, by whole input tiles, and validated on instead of the yardstick strip
+    folds: int = 3
+    holdout: Optional[int] = None
+    cv_region: tuple = WEST
     cell_size: float = 10.0
     input_size: int = 256
     output_size: int = 156
@@ -24,6 +40,7 @@ class Config:
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
     coarse_unet: bool = True       # SlopeShading's U-Net on 2 x 2 cells, the light mix adds the detail
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
+    broad_unet: bool = False       # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
     train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     max_dropout: float = 0.2       # innermost level; lighter than the paper
@@ -41,10 +58,14 @@ class Config:
     threads: int = 2
     name: str = "neural_swisstopo_smr100"
     description: str = ("U-Net relief shading (Jenny et al. 2020) trained on swisstopo's hand-drawn "
-                        "1:100,000 relief (SMR100) and DHM25 around Interlaken")
-    attribution: str = "Source: Federal Office of Topography swisstopo"
+                        "1:100,000 relief (SMR100) around Interlaken, read from DHM25 and Terrain Tiles")
+    attribution: str = "Source: Federal Office of Topography swisstopo"   # the relief's; a source adds its DEM's
     license: str = ("Model: same terms as the project. Training data: swisstopo open government data, "
                     "free use including commercial, provided the source is named")
+
+    def __post_init__(self):   # relative paths (in JSON configurations) are from the repository root
+        self.sources = tuple({**source, "dem": os.path.join(ROOT, source["dem"])} for source in self.sources)
+        self.dem, self.relief = (os.path.join(ROOT, path) for path in (self.dem, self.relief))
 
     @classmethod
     def load(cls, path=None, **overrides):
@@ -57,6 +78,12 @@ class Config:
                 raise ValueError(f"{path}: unknown settings {sorted(unknown)}")
         values.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**values)
+
+    @property
+    def full_attribution(self):
+        """The relief's attribution and that of every DEM source that names one."""
+        parts = [self.attribution] + [source["attribution"] for source in self.sources if source.get("attribution")]
+        return ". ".join(dict.fromkeys(parts))
 
     def to_dict(self):
         return dataclasses.asdict(self)

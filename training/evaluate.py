@@ -1,6 +1,6 @@
 """Shade the validation region with an exported model through the plugin's core and score it.
 
-    python -m training.evaluate MODEL.onnx SHADING.tif [--picture PNG] [--tile-size 256] [--config FILE]
+    python -m training.evaluate MODEL.onnx SHADING.tif [--picture PNG] [--tile-size 256] [--config FILE] [--dem DEM]
 
 Shades the whole training DEM at the model's cell size with `shade_dem` (what the plugin does),
 writes it to SHADING.tif and prints the validation figures beside gdaldem's; the yardstick
@@ -23,14 +23,16 @@ def main(argv=None):
     p.add_argument("shading", help="GeoTIFF to write (the whole DEM, shaded)")
     p.add_argument("--picture", help="PNG of manual | neural | hillshade on the validation region")
     p.add_argument("--config", help="JSON settings naming the data pair (default: Interlaken)")
+    p.add_argument("--dem", help="the DEM to shade (default: the configuration's validation DEM, DHM25); the "
+                                 "figures stay those of the yardstick, on DHM25's slopes")
     p.add_argument("--tile-size", type=int, help="input tile of the core (default: its large windows; 256: the paper's)")
     args = p.parse_args(argv)
     cfg = Config.load(args.config)
     model = load_model(args.model)
-    pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
+    pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.validation_region, cfg.validation_region, 32)
     validator = Validator(pair, model.info.tiles.border)
     options = ShadeOptions(cell_size=model.info.cell_size_m, tile_size=args.tile_size, precision="float")
-    result = shade_dem(cfg.dem, args.shading, args.model, options)
+    result = shade_dem(args.dem or cfg.dem, args.shading, args.model, options)
     h, w = validator.manual.shape
     x0, cell, _, y1, _, _ = validator.geotransform
     strip, _ = warp(args.shading, (x0, y1 - h * cell, x0 + w * cell, y1), cell, validator.srs_wkt, "average")

@@ -6,6 +6,7 @@
 The averaged (EMA) weights by default; --raw exports the optimiser's last weights instead.
 """
 import argparse
+import os
 
 import onnx
 import torch
@@ -43,13 +44,15 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
                                     "shading": {0: "n", 2: "shaded_height", 3: "shaded_width"}})
     model = onnx.load(onnx_path)
     z_min, z_max = state["z_range"]
-    region = cfg.train_region if isinstance(cfg.train_region, str) else " ".join(map(str, cfg.train_region))
+    regions = "; ".join(f"{os.path.basename(source['dem'])} "
+                        + (source["train_region"] if isinstance(source["train_region"], str)
+                           else " ".join(map(str, source["train_region"]))) for source in cfg.sources)
     metadata = {
         "name": cfg.name, "description": cfg.description,
         "input_tile_size": cfg.input_size, "output_tile_size": cfg.output_size,
         "cell_size_m": f"{cfg.cell_size:g}", "light_azimuth": 315, "k_min": 0, "k_max": 1,
-        "attribution": cfg.attribution, "license": cfg.license,
-        "training_region": f"{region} ({crs_name(state['srs_wkt'])})",
+        "attribution": cfg.full_attribution, "license": cfg.license,
+        "training_region": f"{regions} ({crs_name(state['srs_wkt'])})",
         "training_steps": state["step"], "width": cfg.channels[0],
         "channels": " ".join(map(str, cfg.channels)), "upsampling": cfg.upsampling,
         "lights": " ".join(map(str, cfg.lights)) if cfg.slope_features else "",

@@ -125,7 +125,9 @@ class SlopeShading(nn.Module):
 
     With `detail_mix`, the detail band of that shading (`bandpass`, 10 - 80 m on 10 m cells) is
     taken instead from a learnt linear mix of the fixed Lambert shadings: the U-Net draws the broad
-    forms and the light on each slope, the mix the gullies and crests. With 6 km2 to learn from,
+    forms and the light on each slope, the mix the gullies and crests. With `broad` as well, the
+    U-Net's shading is blurred to the band's upper sigma (80 m) and the mix's band alone adds every
+    detail: what the coarse U-Net draws on its 2 x 2 cells can no longer show as steps. With 6 km2 to learn from,
     the U-Net's own detail does not carry over to new terrain (r_detail 0.39 on the validation
     strip), while a mix fitted on the training region does (0.52).
 
@@ -138,8 +140,11 @@ class SlopeShading(nn.Module):
     """
 
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
-                 upsampling="nearest", detail_mix=False, coarse=False):
+                 upsampling="nearest", detail_mix=False, coarse=False, broad=False):
         super().__init__()
+        if broad and not detail_mix:
+            raise ValueError("broad (the U-Net draws only the broad forms) needs detail_mix for the detail")
+        self.broad = broad
         if len(channels) + coarse != LEVELS + 1:
             raise ValueError(f"channels needs {LEVELS + 1 - coarse} filter counts, one per level"
                              f"{' (the coarse U-Net has no full-resolution level)' if coarse else ''}, "
@@ -176,6 +181,8 @@ class SlopeShading(nn.Module):
         shading = correction + self.tone[0] * lit + self.tone[1]
         if self.mix is None:
             return shading
+        if self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
+            return blur(shading, max(DETAIL_SIGMAS)) + bandpass(self.mix(lights))
         return shading + bandpass(self.mix(lights) - shading)
 
 
@@ -183,7 +190,7 @@ def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
-                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet)
+                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet)
     if len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet:
         raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
     return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling)

@@ -105,14 +105,14 @@ def mask_of(geometry, geotransform, shape, srs_wkt):
     return target.ReadAsArray().astype(bool)
 
 
-def prepare(dem_path, relief_path, cell_size, train, validation, input_size=256):
-    """The pair on a `cell_size` grid in the DEM's CRS, with masks "train" and "validation".
+def prepare(dem_path, relief_path, cell_size, train, validation=None, input_size=256):
+    """The pair on a `cell_size` grid in the DEM's CRS, with masks "train" and (if given) "validation".
 
     Both regions (bbox or WKT) must lie within the overlap of DEM and relief (to one DEM cell);
     the train region must be at least one input tile across and the validation region at least
     32 cells, or the data cannot support the cell size.
     """
-    regions = {"train": train, "validation": validation}
+    regions = {"train": train, "validation": validation} if validation is not None else {"train": train}
     min_cells = {"train": input_size, "validation": 32}
     dem_ds, relief_ds = open_single_band(dem_path, "DEM"), open_single_band(relief_path, "relief")
     relief_type = relief_ds.GetRasterBand(1).DataType

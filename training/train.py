@@ -30,7 +30,7 @@ from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
 from training.model import DETAIL_REACH, Shader, bandpass, network
-from training.prepare import prepare, slope_degrees
+from training.prepare import prepare, region_geometry, slope_degrees
 from training.validate import Validator
 
 
@@ -41,52 +41,74 @@ def window_sums(mask, size):
 
 
 class Sampler:
-    """Random training tiles with the paper's augmentations plus transposition."""
+    """Random training tiles from one or more pairs, with the paper's augmentations plus transposition.
 
-    def __init__(self, pair, geometry, cfg):
+    `pairs` holds (pair, flat_weight): the loss weight of that pair's flat cells (< 2 degrees).
+    A pair is drawn in proportion to its tile positions, so every trained cell counts alike.
+    """
+
+    def __init__(self, pairs, geometry, cfg, z_range):
         self.geometry, self.cfg = geometry, cfg
-        self.elevation = normalise_elevation(pair.filled_dem(), *pair.z_range)
-        self.target = np.nan_to_num(pair.relief).astype(np.float32)
+        self.sources = [self._source(pair, flat_weight, z_range) for pair, flat_weight in pairs]
+        counts = np.array([len(source["positions"]) for source in self.sources], float)
+        self.share = counts / counts.sum()
+        # the cartographer's grey for flat land, the target of artificial flat tiles (the relief's own
+        # tone, whichever DEM finds the flats)
+        tones = np.concatenate([source["flat_tones"] for source in self.sources])
+        self.flat_tone = float(np.median(tones)) if len(tones) else None
+        self.near_flat = [(i, p) for i, source in enumerate(self.sources) for p in source["near_flat"]]
+
+    def _source(self, pair, flat_weight, z_range):
+        n, o, b = self.geometry.input_size, self.geometry.output_size, self.geometry.border
         valid = pair.masks["train"] & ~np.isnan(pair.dem) & ~np.isnan(pair.relief)
-        n, o, b = geometry.input_size, geometry.output_size, geometry.border
-        self.positions = np.argwhere(window_sums(valid, n) == n * n)
-        if not len(self.positions):
+        positions = np.argwhere(window_sums(valid, n) == n * n)
+        if not len(positions):
             raise ShadingError(f"The train region holds no complete {n} x {n} tile of valid DEM and relief.")
         flat = valid & (slope_degrees(pair.dem, pair.cell_size) < 2)
+        learnt_flats = flat_weight > 0
         # near-flat tiles: at least half of the output crop is flat (lakes, plains)
-        flat_share = window_sums(flat, o)[self.positions[:, 0] + b, self.positions[:, 1] + b] / o ** 2
-        self.near_flat = self.positions[flat_share >= 0.5]
-        # the cartographer's grey for flat land, the target of artificial flat tiles
-        self.flat_tone = float(np.median(pair.relief[flat])) if flat.any() else None
+        flat_share = window_sums(flat, o)[positions[:, 0] + b, positions[:, 1] + b] / o ** 2
+        return {"elevation": normalise_elevation(pair.filled_dem(), *z_range),
+                "target": np.nan_to_num(pair.relief).astype(np.float32),
+                "weight": np.where(flat, np.float32(flat_weight), np.float32(1)),
+                "positions": positions,
+                "near_flat": positions[flat_share >= 0.5] if learnt_flats else positions[:0],
+                "flat_tones": pair.relief[flat]}
 
     def tile(self, rng):
         n = self.geometry.input_size
         u = rng.random()
+        shifted = len(self.near_flat) and u < self.cfg.flat_tile_rate + self.cfg.flat_shift_rate
         if self.flat_tone is not None and u < self.cfg.flat_tile_rate:
             x = np.full((n, n), rng.random(), np.float32)
             y = np.full((n, n), self.flat_tone, np.float32)
+            w = np.ones((n, n), np.float32)
         else:
-            shifted = len(self.near_flat) and u < self.cfg.flat_tile_rate + self.cfg.flat_shift_rate
-            pool = self.near_flat if shifted else self.positions
-            r, c = pool[rng.integers(len(pool))]
-            x = self.elevation[r:r + n, c:c + n]
-            y = self.target[r:r + n, c:c + n]   # the whole tile: the loss band-passes it before cropping
+            if shifted:
+                i, (r, c) = self.near_flat[rng.integers(len(self.near_flat))]
+            else:
+                i = rng.choice(len(self.sources), p=self.share)
+                r, c = self.sources[i]["positions"][rng.integers(len(self.sources[i]["positions"]))]
+            source = self.sources[i]
+            # the whole tile: the loss band-passes it before cropping
+            x, y, w = (source[key][r:r + n, c:c + n] for key in ("elevation", "target", "weight"))
             if shifted:   # the same lake or plain at another elevation
                 x = x + np.float32(rng.uniform(-x.min(), 1.0 - x.max()))
         if rng.random() < self.cfg.transpose_rate:   # keeps the light in the upper left
-            x, y = x.T, y.T
-        return x, y
+            x, y, w = x.T, y.T, w.T
+        return x, y, w
 
     def batch(self, rng):
-        xs, ys = zip(*(self.tile(rng) for _ in range(self.cfg.batch_size)))
-        return torch.from_numpy(np.stack(xs)[:, None].copy()), torch.from_numpy(np.stack(ys)[:, None].copy())
+        tiles = zip(*(self.tile(rng) for _ in range(self.cfg.batch_size)))
+        return tuple(torch.from_numpy(np.stack(t)[:, None].copy()) for t in tiles)
 
 
 class ShadingLoss:
-    """MSE over the central crop plus `detail_weight` times the MSE of the band-passed images
-    there (Gaussian of sigma 1 minus sigma 8 cells, as the yardstick's r_detail). Deviation from
-    the paper: plain MSE is ruled by the broad tones and lets the network blur the detail that
-    a cartographer draws; the band-pass is taken on the whole tile, so the crop has no edge effects."""
+    """Weighted MSE over the central crop plus `detail_weight` times the weighted MSE of the
+    band-passed images there (Gaussian of sigma 1 minus sigma 8 cells, as the yardstick's r_detail).
+    Deviation from the paper: plain MSE is ruled by the broad tones and lets the network blur the
+    detail that a cartographer draws; the band-pass is taken on the whole tile, so the crop has no
+    edge effects. The weights leave out cells whose target is not to be learnt (see Sampler)."""
 
     def __init__(self, geometry, detail_weight):
         self.geometry, self.weight = geometry, detail_weight
@@ -94,37 +116,97 @@ class ShadingLoss:
             raise ShadingError(f"The detail loss needs a tile border of at least {DETAIL_REACH} cells, "
                                f"not {geometry.border}: make input_size - output_size larger.")
 
-    def __call__(self, prediction, target):
+    def __call__(self, prediction, target, weight=None):
         crop = self.geometry.crop
-        loss = F.mse_loss(crop(prediction), crop(target))
+        weight = torch.ones_like(target) if weight is None else weight
+        w = crop(weight)
+        norm = w.mean().clamp_min(1e-6)
+        loss = (w * (crop(prediction) - crop(target)).square()).mean() / norm
         if self.weight:
             o, b = self.geometry.output_size, self.geometry.border - DETAIL_REACH
             detail = bandpass(prediction - target, same=False)[..., b:b + o, b:b + o]
-            loss = loss + self.weight * detail.square().mean()
+            loss = loss + self.weight * (w * detail.square()).mean() / norm
         return loss
 
 
-def fit_detail_mix(model, pair):
+def fit_detail_mix(model, pairs, z_range):
     """Start the light mix from its least-squares fit: band-passed Lambert shadings against the
-    band-passed manual relief on the train region's slopes (> 5 degrees, as r_detail). Gradient
-    steps alone move its few weights too slowly to get there. The band-pass sees the train window
-    only, never validation relief."""
-    rows, cols = pair.window("train")
-    z = normalise_elevation(pair.filled_dem()[rows, cols], *pair.z_range)
-    with torch.no_grad():
-        _, lights = model.slopes_and_lights(torch.from_numpy(z)[None, None])
-        lights = bandpass(lights.transpose(0, 1))[:, 0].numpy()
-        relief = bandpass(torch.from_numpy(np.nan_to_num(pair.relief[rows, cols]))[None, None].float())[0, 0].numpy()
-    inner = np.zeros(z.shape, bool)   # beyond the zero padding's reach
-    inner[DETAIL_REACH:-DETAIL_REACH, DETAIL_REACH:-DETAIL_REACH] = True
-    use = inner & pair.masks["train"][rows, cols] & ~np.isnan(pair.relief[rows, cols]) \
-        & (slope_degrees(pair.dem[rows, cols], pair.cell_size) > 5)
+    band-passed manual relief on the train regions' slopes (> 5 degrees, as r_detail), all pairs
+    together. Gradient steps alone move its few weights too slowly to get there. The band-pass sees
+    each train window only, never validation relief."""
+    features, targets = [], []
+    for pair in pairs:
+        rows, cols = pair.window("train")
+        z = normalise_elevation(pair.filled_dem()[rows, cols], *z_range)
+        with torch.no_grad():
+            _, lights = model.slopes_and_lights(torch.from_numpy(z)[None, None])
+            lights = bandpass(lights.transpose(0, 1))[:, 0].numpy()
+            relief = bandpass(torch.from_numpy(np.nan_to_num(pair.relief[rows, cols]))[None, None].float())[0, 0]
+        inner = np.zeros(z.shape, bool)   # beyond the zero padding's reach
+        inner[DETAIL_REACH:-DETAIL_REACH, DETAIL_REACH:-DETAIL_REACH] = True
+        use = inner & pair.masks["train"][rows, cols] & ~np.isnan(pair.relief[rows, cols]) \
+            & (slope_degrees(pair.dem[rows, cols], pair.cell_size) > 5)
+        features.append(lights[:, use].T)
+        targets.append(relief.numpy()[use])
     # Lambert shadings at one altitude span only three directions (p, q, 1 over |n|): the smallest
     # weights that fit, not huge ones cancelling
-    weights, *_ = np.linalg.lstsq(lights[:, use].T.astype(np.float64), relief[use], rcond=1e-3)
+    weights, *_ = np.linalg.lstsq(np.concatenate(features).astype(np.float64), np.concatenate(targets), rcond=1e-3)
     with torch.no_grad():
         model.mix.weight.copy_(torch.from_numpy(weights).float().view_as(model.mix.weight))
     return weights
+
+
+def training_range(pairs):
+    """The normalisation range: lowest and highest elevation of the train regions of all pairs
+    (never the validation region's), one range for every DEM source."""
+    values = np.concatenate([pair.dem[pair.masks["train"] & ~np.isnan(pair.dem)] for pair in pairs])
+    return float(values.min()), float(values.max())
+
+
+def fold_region(cfg, k):
+    """Band k (south to north) of the cross-validation region, as a bbox on whole cells."""
+    xmin, ymin, xmax, ymax = cfg.cv_region
+    edge = lambda i: ymin + round(i * (ymax - ymin) / cfg.folds / cfg.cell_size) * cfg.cell_size
+    return (xmin, edge(k), xmax, edge(k + 1))
+
+
+def box_wkt(box):
+    xmin, ymin, xmax, ymax = box
+    return f"POLYGON(({xmin} {ymin},{xmax} {ymin},{xmax} {ymax},{xmin} {ymax},{xmin} {ymin}))"
+
+
+def training_pairs(cfg):
+    """(pair, flat_weight) per source and the validators: the yardstick strip of cfg.dem, or with
+    `holdout`, the held-out fold of every source that covers it (its tiles then never enter training)."""
+    geometry_of = lambda region: region_geometry(region if isinstance(region, str) else tuple(region))
+    fold = None if cfg.holdout is None else region_geometry(fold_region(cfg, cfg.holdout))
+    pairs, validation = [], {}
+    for source in cfg.sources:
+        train_region = geometry_of(source["train_region"])
+        held_out = cfg.validation_region if fold is None and source["dem"] == cfg.dem else None
+        if fold is not None:
+            held_out = train_region.Intersection(fold)
+            train_region = train_region.Difference(fold)
+            xmin, xmax, ymin, ymax = held_out.GetEnvelope() if not held_out.IsEmpty() else (0, 0, 0, 0)
+            if min(xmax - xmin, ymax - ymin) < 32 * cfg.cell_size:
+                held_out = None
+        if hasattr(held_out, "ExportToWkt"):
+            held_out = held_out.ExportToWkt()
+        xmin, xmax, ymin, ymax = train_region.GetEnvelope()
+        if min(xmax - xmin, ymax - ymin) >= cfg.input_size * cfg.cell_size:
+            pair = prepare(source["dem"], cfg.relief, cfg.cell_size, train_region.ExportToWkt(), held_out,
+                           cfg.input_size)
+            pairs.append((pair, source.get("flat_weight", 1.0)))
+        elif held_out is not None:   # too little left to train on: this source is only validated on
+            pair = prepare(source["dem"], cfg.relief, cfg.cell_size, held_out, held_out, 32)
+        else:
+            raise ShadingError(f"The train region of {source['dem']} is less than one input tile across.")
+        if held_out is not None:
+            name = "yardstick strip" if fold is None else f"fold {cfg.holdout}"
+            validation[f"{name}, {os.path.basename(source['dem'])}"] = pair
+    if not validation:
+        raise ShadingError(f"No DEM source covers the validation region (DEM {cfg.dem}, fold {cfg.holdout}).")
+    return pairs, validation
 
 
 def learning_rate(cfg, step):
@@ -170,24 +252,38 @@ def run_network(unet, border):
     return run
 
 
+def validate(validators, unet, border):
+    """Figures of each validation region, and their mean over the regions."""
+    by_region = {name: v.evaluate(v.strip(run_network(unet, border))) for name, v in validators.items()}
+    mean = {key: float(np.mean([f[key] for f in by_region.values()])) for key in next(iter(by_region.values()))}
+    return {**mean, "by_region": by_region}
+
+
 def train(cfg, out, resume=False, log=sys.stderr):
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
+    torch.use_deterministic_algorithms(True, warn_only=True)   # same seed and threads, same model
     rng = np.random.default_rng(cfg.seed)
     os.makedirs(out, exist_ok=True)
     geometry = TileGeometry(cfg.input_size, cfg.output_size)
-    pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.train_region, cfg.validation_region, cfg.input_size)
-    sampler = Sampler(pair, geometry, cfg)
-    validator = Validator(pair, geometry.border)
+    pairs, validation_pairs = training_pairs(cfg)
+    z_range = training_range([pair for pair, _ in pairs])
+    for pair in [pair for pair, _ in pairs] + list(validation_pairs.values()):
+        pair.z_range = z_range
+    sampler = Sampler(pairs, geometry, cfg, z_range)
+    validators = {name: Validator(pair, geometry.border) for name, pair in validation_pairs.items()}
     shading_loss = ShadingLoss(geometry, cfg.detail_weight)
-    steps_per_epoch = math.ceil(pair.masks["train"].sum() / (cfg.output_size ** 2 * cfg.batch_size))
-    print(f"grid {pair.dem.shape}, {len(sampler.positions)} tile positions, {len(sampler.near_flat)} near-flat, "
-          f"flat tone {sampler.flat_tone}, z range {pair.z_range}, {steps_per_epoch} steps per epoch", file=log)
+    trained_cells = sum(pair.masks["train"].sum() for pair, _ in pairs)
+    steps_per_epoch = math.ceil(trained_cells / (cfg.output_size ** 2 * cfg.batch_size))
+    print(f"{len(pairs)} DEM sources, tile positions {[len(s['positions']) for s in sampler.sources]}, "
+          f"{len(sampler.near_flat)} near-flat, flat tone {sampler.flat_tone}, z range {z_range}, "
+          f"{steps_per_epoch} steps per epoch, validated on {', '.join(validators)}", file=log)
 
-    model = network(cfg, pair.z_range)
+    model = network(cfg, z_range)
     if getattr(model, "mix", None) is not None:
         if not resume:
-            print(f"light mix fitted on the train region: {fit_detail_mix(model, pair).round(3)}", file=log)
+            weights = fit_detail_mix(model, [pair for pair, _ in pairs], z_range)
+            print(f"light mix fitted on the train regions: {weights.round(3)}", file=log)
         model.mix.requires_grad_(cfg.train_mix)
     # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
     ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
@@ -210,8 +306,8 @@ def train(cfg, out, resume=False, log=sys.stderr):
         model.train()
         for group in optimiser.param_groups:
             group["lr"] = learning_rate(cfg, step)
-        x, y = sampler.batch(rng)
-        loss = shading_loss(model(x), y)
+        x, y, w = sampler.batch(rng)
+        loss = shading_loss(model(x), y, w)
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
@@ -227,28 +323,30 @@ def train(cfg, out, resume=False, log=sys.stderr):
         if done % cfg.validate_every == 0 or done == cfg.steps:
             # its own random numbers: the training tiles do not depend on how often we validate
             recalibrate_batchnorm(ema.module, sampler, np.random.default_rng(done))
-            shading = validator.strip(run_network(ema.module, geometry.border))
-            result = {"step": done, **validator.evaluate(shading)}
-            last = validator.evaluate(validator.strip(run_network(model, geometry.border)))
-            history["validation"].append({**result, "last_weights": last})
-            print(validator.table({f"ema@{done}": result, f"last@{done}": last}), file=log, flush=True)
-            validator.picture(shading, os.path.join(out, f"validation_{done:06d}.png"),
-                              f"{cfg.name}, step {done}, filters {' '.join(map(str, cfg.channels))}", cfg.attribution)
+            result = {"step": done, **validate(validators, ema.module, geometry.border)}
+            history["validation"].append(result)
+            first, validator = next(iter(validators.items()))
+            print(validator.table({f"{name[:12]}@{done}": f for name, f in result["by_region"].items()}),
+                  file=log, flush=True)
+            validator.picture(validator.strip(run_network(ema.module, geometry.border)),
+                              os.path.join(out, f"validation_{done:06d}.png"),
+                              f"{cfg.name}, step {done}, {first}", cfg.full_attribution)
             plot_history(history, os.path.join(out, "loss.png"))
             torch.save({"model": model.state_dict(), "ema": ema.state_dict(), "ema_model": ema.module.state_dict(),
                         "optimiser": optimiser.state_dict(), "history": history, "step": done,
                         "train_seconds": train_seconds, "rng": rng.bit_generator.state,
-                        "torch_rng": torch.get_rng_state(), "config": cfg.to_dict(), "z_range": pair.z_range,
-                        "srs_wkt": pair.srs_wkt, "baselines": validator.baselines},
-                       checkpoint_path + ".tmp")
+                        "torch_rng": torch.get_rng_state(), "config": cfg.to_dict(), "z_range": z_range,
+                        "srs_wkt": pairs[0][0].srs_wkt}, checkpoint_path + ".tmp")
             os.replace(checkpoint_path + ".tmp", checkpoint_path)
-    summary = {"steps": cfg.steps, "train_seconds": round(train_seconds, 1),
+    summary = {"steps": cfg.steps, "seed": cfg.seed, "threads": cfg.threads, "holdout": cfg.holdout,
+               "torch": torch.__version__, "train_seconds": round(train_seconds, 1),
                "steps_per_second": round(cfg.steps / train_seconds, 3) if train_seconds else None,
                "final": history["validation"][-1] if history["validation"] else None,
-               "baselines": validator.baselines}
+               "validation": history["validation"],
+               "baselines": {name: v.baselines for name, v in validators.items()}}
     with open(os.path.join(out, "summary.json"), "w") as f:
         json.dump(summary, f, indent=1)
-    print(json.dumps(summary), file=log)
+    print(json.dumps(summary["final"]), file=log)
     return checkpoint_path
 
 
@@ -262,14 +360,20 @@ def main(argv=None):
     p.add_argument("--val-bbox", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"))
     p.add_argument("--cell-size", type=float)
     p.add_argument("--threads", type=int, help="torch threads (1 when another job shares 2 cores)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--holdout", type=int, help="cross-validation: leave out this fold and validate on it")
     p.add_argument("--out", help="run folder (default training/runs/NAME)")
     p.add_argument("--export", help="ONNX file to write at the end (default OUT/NAME.onnx)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument("--smoke", action="store_true", help="a few steps on a small crop with a tiny width")
     args = p.parse_args(argv)
     config = args.config or (os.path.join(ROOT, "training", "configs", "smoke.json") if args.smoke else None)
-    cfg = Config.load(config, steps=args.steps, dem=args.dem, relief=args.relief, train_region=args.train_bbox,
-                      validation_region=args.val_bbox, cell_size=args.cell_size, threads=args.threads)
+    sources = [{"dem": args.dem, "train_region": args.train_bbox}] if args.dem and args.train_bbox else None
+    if bool(args.dem) != bool(args.train_bbox):
+        p.error("--dem and --train-bbox go together: they name one DEM source and its train region")
+    cfg = Config.load(config, steps=args.steps, dem=args.dem, relief=args.relief, sources=sources,
+                      validation_region=args.val_bbox, cell_size=args.cell_size, threads=args.threads,
+                      seed=args.seed, holdout=args.holdout)
     out = args.out or os.path.join(ROOT, "training", "runs", cfg.name)
     try:
         checkpoint = train(cfg, out, args.resume)

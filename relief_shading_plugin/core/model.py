@@ -2,13 +2,15 @@
 
 Contract: one float32 input N x 1 x H x W of normalised elevation (H, W multiples of 32) and one
 float32 output N x 1 x h x w, the central crop of the input tile, with shading in [0, 1].
-`metadata_props` describe the model (see REQUIRED_METADATA).
+`metadata_props` describe the model (see REQUIRED_METADATA); an optional `z_range` (the training
+elevations mapped to k 0-1, "min max" in metres) lets the core choose the k range for each DEM.
 """
 import os
 import platform
 import sys
 import sysconfig
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -68,6 +70,9 @@ class ModelInfo:
     attribution: str
     license: str
     dynamic_size: bool   # whether the graph accepts tiles larger than input_tile_size
+    # metres of the training elevations mapped to k 0-1 (optional metadata z_range "min max"); with it
+    # the k range is chosen per DEM (normalise.automatic_k_range), without it k_min / k_max are the defaults
+    training_relief_m: Optional[float] = None
 
 
 class ReliefModel:
@@ -107,7 +112,21 @@ def _read_info(metadata, path, input_shape):
         light_azimuth=_number(metadata, "light_azimuth", path),
         k_min=_number(metadata, "k_min", path), k_max=_number(metadata, "k_max", path),
         attribution=metadata["attribution"], license=metadata["license"],
-        dynamic_size=not all(isinstance(d, int) for d in input_shape[2:]))
+        dynamic_size=not all(isinstance(d, int) for d in input_shape[2:]),
+        training_relief_m=_training_relief(metadata, path))
+
+
+def _training_relief(metadata, path):
+    if "z_range" not in metadata:
+        return None
+    try:
+        z_min, z_max = map(float, metadata["z_range"].split())
+    except ValueError:
+        raise ShadingError(f"The model {path} has metadata z_range={metadata['z_range']!r}; it must be two "
+                           "numbers, the lowest and highest training elevation in metres.")
+    if not z_max > z_min:
+        raise ShadingError(f"The model {path} has metadata z_range={metadata['z_range']!r}, an empty range.")
+    return z_max - z_min
 
 
 INT8_SUFFIX = ".int8.onnx"

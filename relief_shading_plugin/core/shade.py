@@ -17,7 +17,7 @@ import numpy as np
 from .errors import ShadingError
 from .grid import ground_cells, metres_per_cell, native_grid, shading_grid
 from .model import load_model, model_file
-from .normalise import check_k_range, check_z_range, normalise_elevation
+from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range, normalise_elevation
 from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, refuse_overwriting, resampled
 from .rotation import Rotation, sample, sample_axes
 from .tiling import SIZE_MULTIPLE, TileGeometry
@@ -29,6 +29,8 @@ SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
 LARGE_TILES = range(768, 1280 + 1, SIZE_MULTIPLE)
 WINDOW = 1024              # output cells per side of a window
 CELL_SIZE_WARNING_RATIO = 10
+MAX_REFINEMENT = 4          # CELL_SIZE may be at most this many times finer than the DEM's cells
+SMALLEST_MEANINGFUL = 32    # cells a side below which the network sees too little terrain
 
 
 class Report:
@@ -210,16 +212,48 @@ def shade_dem(input_path, output_path, model_path, options=None, report=None):
         return _shade(input_path, output_path, model_path, options, report, workdir)
 
 
-def _light_and_range(info, options):
-    """Azimuth and relative elevation range: the user's, or the model's defaults; checked."""
-    k_range = (info.k_min if options.k_min is None else options.k_min,
-               info.k_max if options.k_max is None else options.k_max)
-    check_k_range(*k_range)
+def _check_ranges(options):
+    if options.k_min is not None and options.k_max is not None:
+        check_k_range(options.k_min, options.k_max)
+    for k in (options.k_min, options.k_max):
+        if k is not None and not 0.0 <= k <= 1.0:
+            raise ShadingError(f"K_MIN and K_MAX must lie between 0 and 1, not {k}.")
     if (options.z_min is None) != (options.z_max is None):
         raise ShadingError("Give both Z_MIN and Z_MAX, or neither (then the raster's own range is used).")
     if options.z_min is not None:
         check_z_range(options.z_min, options.z_max)
-    return (info.light_azimuth if options.azimuth is None else options.azimuth), k_range
+
+
+def _k_range(info, options, z_range, cell_m, report):
+    """The user's K_MIN and K_MAX; what is left empty, chosen so that the network sees slopes as steep as
+    they are (where the model names its training relief), else the model's defaults."""
+    if options.k_min is not None and options.k_max is not None:
+        return options.k_min, options.k_max
+    if info.training_relief_m is None:
+        k_range = (info.k_min if options.k_min is None else options.k_min,
+                   info.k_max if options.k_max is None else options.k_max)
+        check_k_range(*k_range)
+        return k_range
+    k_min, k_max, rate = automatic_k_range(z_range, cell_m, info.training_relief_m, info.cell_size_m,
+                                           options.k_min, options.k_max)
+    check_k_range(k_min, k_max)
+    steep = (z_range[1] - z_range[0]) * rate > k_max - k_min
+    report.info(f"Relative elevation range K {k_min:.3g} to {k_max:.3g}, chosen from the terrain: elevations "
+                f"{z_range[0]:.5g} to {z_range[1]:.5g} m on {cell_m:.4g} m cells, against the model's "
+                f"{info.training_relief_m:.4g} m of relief on {info.cell_size_m:g} m cells: the network sees the "
+                f"slopes as they are, exaggerated x{(cell_m / info.cell_size_m) ** EXAGGERATION_POWER:.2g} for "
+                "the cell size" + (" (compressed to fit: this terrain has more relief than K 0 to 1 can hold)."
+                                   if steep else "."))
+    return k_min, k_max
+
+
+def _cell_size_checks(options, cells, report):
+    """Refuse cells far finer than the DEM's (no terrain is added, only work); say when a raster is tiny."""
+    native_m = min(cells.x_m, cells.y_m)
+    if options.cell_size is not None and options.cell_size > 0 and options.cell_size * MAX_REFINEMENT < native_m:
+        raise ShadingError(f"CELL_SIZE {options.cell_size:g} m is more than {MAX_REFINEMENT} times finer than the "
+                           f"DEM's cells of {native_m:.4g} m: finer cells add no terrain, only hours of work. "
+                           f"Choose at least {native_m / MAX_REFINEMENT:.4g} m, or leave CELL_SIZE empty.")
 
 
 def _cell_size_warning(cells, cell_m, info):
@@ -238,7 +272,7 @@ def _shade_windows(plan, shader, elevations, writer, report):
     """The block loop: shade the tiles each window needs, write the window, forget spent tiles."""
     last_use = {tile: i for i, (_, _, needed) in enumerate(plan) for tile in needed}
     inputs = shader.inputs(list(last_use))   # dicts keep the order of first need
-    shaded = 0
+    shaded, started = 0, time.perf_counter()
     try:
         for index, (window, polygon, needed) in enumerate(plan):
             for tile in needed:
@@ -248,6 +282,10 @@ def _shade_windows(plan, shader, elevations, writer, report):
                     shader.cache[tile] = shader.shade(next(inputs))
                     shaded += 1
                     report.progress(shaded / len(last_use))
+                    if shaded == 1 and len(last_use) > 1:
+                        seconds = time.perf_counter() - started
+                        report.info(f"The first tile took {seconds:.2f} s: about {seconds * len(last_use):.0f} s "
+                                    f"for all {len(last_use)} tiles on this computer.")
             shading = shader.on_grid(needed, polygon, window)
             writer.write(window, shading, elevations.valid(window.row, window.col, window.height, window.width))
             for tile in needed:
@@ -263,13 +301,15 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     dataset = open_elevation(input_path, options.band)
     running = model_file(model_path, options.precision)
     refuse_overwriting(output_path, dataset, {model_path, running})
+    _check_ranges(options)
     model = load_model(running)
     info = model.info
-    azimuth, k_range = _light_and_range(info, options)
+    azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells.")
 
     native, cells = native_grid(dataset), ground_cells(dataset)
+    _cell_size_checks(options, cells, report)
     grid = shading_grid(native, cells, options.cell_size)
     cell_m = metres_per_cell(grid, native, cells)
     warning = _cell_size_warning(cells, cell_m, info)
@@ -277,10 +317,15 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
         report.warning(warning)
     report.info(f"Cells: {cells.x_m:.4g} x {cells.y_m:.4g} m ({cells.crs_kind} CRS); shading on "
                 f"{grid.width} x {grid.height} cells of {cell_m:.4g} m.")
+    if min(grid.width, grid.height) < SMALLEST_MEANINGFUL:
+        report.warning(f"The raster is only {grid.width} x {grid.height} cells: too small for the network to see "
+                       f"landforms (it needs at least {SMALLEST_MEANINGFUL} cells a side, better a few hundred); "
+                       "expect a shading with little meaning. Shade a larger area or use finer cells.")
 
     source = (dataset, options.band) if grid == native else (resampled(dataset, options.band, grid, workdir), 1)
     elevations = Elevations(*source, workdir)
     z_range = (elevations.z_min, elevations.z_max) if options.z_min is None else (options.z_min, options.z_max)
+    k_range = _k_range(info, options, z_range, cell_m, report)
     report.info(f"Elevations {elevations.z_min:.6g} to {elevations.z_max:.6g}; normalised from "
                 f"[{z_range[0]:.6g}, {z_range[1]:.6g}] to [{k_range[0]:g}, {k_range[1]:g}]"
                 + (f"; {elevations.missing} nodata cells filled before shading." if elevations.missing else "."))
@@ -296,6 +341,9 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
 
     plan = [(w, lattice_polygon(rotation, w)) for w in windows(grid.height, grid.width, options.window)]
     plan = [(w, polygon, tiles_for_window(tiles, polygon)) for w, polygon in plan]
+    tile_total = len({tile for _, _, needed in plan for tile in needed})
+    report.info(f"Shading {grid.width * grid.height:,} cells: {tile_total} tiles, {tile_total * tiles.input_size ** 2:,} "
+                "cells computed by the network (the time it takes follows from the first tile).")
     metadata = {"TIFFTAG_SOFTWARE": "Neural Hillshade", "TIFFTAG_COPYRIGHT": info.attribution,
                 "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_MODEL_FILE": os.path.basename(model.path),
                 "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",

@@ -1,0 +1,71 @@
+"""Cross-validation inside the training region: choose by figures the yardstick strip never saw.
+
+    python -m training.crossval [--config FILE] [--steps N] [--seeds 1 2 3] [--out DIR]
+
+Trains the configuration once per fold (a band of the west region, south to north, left out by
+whole input tiles) and seed, validating on the fold every `validate_every` steps, then prints
+and writes (OUT/crossval.json) the figures at each validation step averaged over the folds, with
+their spread over seeds. A finished run (its summary.json) is not trained again, so an
+interrupted cross-validation resumes where it stopped.
+"""
+import argparse
+import json
+import os
+import sys
+
+import numpy as np
+
+from training.config import ROOT, Config
+from training.train import train
+
+KEYS = ("r_relief", "r_detail", "flat_std", "ssim")
+
+
+def run_folds(cfg, seeds, out, log=sys.stderr):
+    """{seed: [summary of fold 0, fold 1, ...]}"""
+    summaries = {}
+    for seed in seeds:
+        for fold in range(cfg.folds):
+            run = os.path.join(out, f"seed{seed}", f"fold{fold}")
+            done = os.path.join(run, "summary.json")
+            if not os.path.exists(done):
+                fold_cfg = Config(**{**cfg.to_dict(), "seed": seed, "holdout": fold})
+                train(fold_cfg, run, resume=os.path.exists(os.path.join(run, "checkpoint.pt")), log=log)
+            with open(done) as f:
+                summaries.setdefault(seed, []).append(json.load(f))
+    return summaries
+
+
+def aggregate(summaries):
+    """Per validation step: the mean over folds of each figure, then mean and spread over seeds."""
+    steps = [v["step"] for v in next(iter(summaries.values()))[0]["validation"]]
+    table = {}
+    for i, step in enumerate(steps):
+        per_seed = {key: [np.mean([fold["validation"][i][key] for fold in folds]) for folds in summaries.values()]
+                    for key in KEYS}
+        table[step] = {key: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
+                       for key, v in per_seed.items()}
+    return table
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--config", help="JSON file overriding settings of training/config.py")
+    p.add_argument("--steps", type=int)
+    p.add_argument("--threads", type=int)
+    p.add_argument("--seeds", type=int, nargs="+", default=[1])
+    p.add_argument("--out", default=os.path.join(ROOT, "training", "runs", "crossval"))
+    args = p.parse_args(argv)
+    cfg = Config.load(args.config, steps=args.steps, threads=args.threads)
+    table = aggregate(run_folds(cfg, args.seeds, args.out))
+    print(f"cross-validated over {cfg.folds} folds and seeds {args.seeds} (mean over folds; over seeds "
+          "mean [min, max])")
+    for step, figures in table.items():
+        print(f"step {step:5d}  " + "  ".join(f"{key} {f['mean']:.3f} [{f['min']:.3f}, {f['max']:.3f}]"
+                                              for key, f in figures.items()))
+    with open(os.path.join(args.out, "crossval.json"), "w") as f:
+        json.dump({"config": cfg.to_dict(), "seeds": args.seeds, "by_step": table}, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
