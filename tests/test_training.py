@@ -260,3 +260,20 @@ def test_training_tiles_never_touch_the_validation_region_or_a_held_out_fold(hol
     assert set(validation) == ({f"{name}, dem_dhm25_25m.tif"} if holdout is None
                                else {f"{name}, {dem}" for dem in covered})
     assert sum(len(source["positions"]) for source in sampler.sources) > 10000
+
+
+@pytest.mark.parametrize("broad", [False, True])
+def test_a_broad_unet_draws_nothing_finer_than_the_detail_band_so_its_cells_never_show(broad):
+    """With `broad_unet`, what the coarse U-Net adds is blurred to 80 m: no kinks of its 2 x 2 cells."""
+    from training.model import blur
+    net = network(Config(broad_unet=broad), (0.0, 1000.0)).eval()
+    torch.manual_seed(0)
+    torch.nn.init.normal_(net.unet.head.weight, std=3.0)   # a U-Net that draws something
+    dem = gdal.Open(os.path.join(SHARED, "data", "dems", "san_gabriel_mountains_30m.tif")).ReadAsArray()
+    z = torch.from_numpy(normalise_elevation(dem[:256, :256].astype(np.float64), float(dem.min()),
+                                             float(dem.max()))[None, None])
+    with torch.no_grad():
+        mix = net.mix(net.slopes_and_lights(z)[1])
+        drawn = (net(z) - (blur(mix, 1) if broad else mix))[0, 0, 50:-50, 50:-50]   # beyond the light mix
+    kinks = (drawn[2:] - 2 * drawn[1:-1] + drawn[:-2]).abs().max() / drawn.abs().max()
+    assert (kinks < 0.02) if broad else (kinks > 0.06)   # measured: 0.006 and 0.13

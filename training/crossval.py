@@ -36,13 +36,24 @@ def run_folds(cfg, seeds, out, log=sys.stderr):
     return summaries
 
 
+def fold_figures(fold, i):
+    """A fold's figures at validation i, averaged over its regions, and their lead over gdaldem
+    -multidirectional on the same cells (folds differ in terrain, so the lead compares across them
+    and with the yardstick strip)."""
+    regions = fold["validation"][i]["by_region"]
+    figures = {key: np.mean([f[key] for f in regions.values()]) for key in KEYS}
+    figures.update({f"lead {key}": np.mean([f[key] - fold["baselines"][name]["gdaldem-multidir"][key]
+                                            for name, f in regions.items()]) for key in KEYS})
+    return figures
+
+
 def aggregate(summaries):
     """Per validation step: the mean over folds of each figure, then mean and spread over seeds."""
     steps = [v["step"] for v in next(iter(summaries.values()))[0]["validation"]]
     table = {}
     for i, step in enumerate(steps):
-        per_seed = {key: [np.mean([fold["validation"][i][key] for fold in folds]) for folds in summaries.values()]
-                    for key in KEYS}
+        per_fold = [[fold_figures(fold, i) for fold in folds] for folds in summaries.values()]
+        per_seed = {key: [np.mean([f[key] for f in folds]) for folds in per_fold] for key in per_fold[0][0]}
         table[step] = {key: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
                        for key, v in per_seed.items()}
     return table
@@ -62,7 +73,7 @@ def main(argv=None):
           "mean [min, max])")
     for step, figures in table.items():
         print(f"step {step:5d}  " + "  ".join(f"{key} {f['mean']:.3f} [{f['min']:.3f}, {f['max']:.3f}]"
-                                              for key, f in figures.items()))
+                                              for key, f in figures.items() if "ssim" not in key))
     with open(os.path.join(args.out, "crossval.json"), "w") as f:
         json.dump({"config": cfg.to_dict(), "seeds": args.seeds, "by_step": table}, f, indent=1)
 

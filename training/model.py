@@ -182,7 +182,8 @@ class SlopeShading(nn.Module):
         if self.mix is None:
             return shading
         if self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
-            return blur(shading, max(DETAIL_SIGMAS)) + bandpass(self.mix(lights))
+            mix = self.mix(lights)   # blur8(shading) + bandpass(mix), in two blurs as the default's
+            return blur(mix, min(DETAIL_SIGMAS)) + blur(shading - mix, max(DETAIL_SIGMAS))
         return shading + bandpass(self.mix(lights) - shading)
 
 
