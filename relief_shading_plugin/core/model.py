@@ -7,13 +7,13 @@ elevations mapped to k 0-1, "min max" in metres) lets the core choose the k rang
 """
 import os
 import platform
-import sys
-import sysconfig
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
+# the exact commands that install onnxruntime by hand, into QGIS's Python or its profile (numpy held)
+from ..dependencies import install_hint as onnxruntime_install_hint
 from .errors import ShadingError
 from .tiling import TileGeometry
 
@@ -22,25 +22,13 @@ REQUIRED_METADATA = ("name", "description", "input_tile_size", "output_tile_size
                      "light_azimuth", "k_min", "k_max", "attribution", "license")
 
 
-def onnxruntime_install_hint():
-    """The exact command that installs onnxruntime for the Python this code runs in, holding numpy
-    at its version (numpy 2 breaks GDAL and QGIS built against numpy 1)."""
-    packages = f"onnxruntime numpy=={np.__version__}"
-    if sys.platform == "win32":
-        return f"open the OSGeo4W Shell and run: python -m pip install {packages}"
-    python = os.path.join(sys.exec_prefix, "bin", "python3")
-    if sys.prefix != sys.base_prefix:   # a virtual environment
-        return f"run: {python} -m pip install {packages}"
-    managed = os.path.exists(os.path.join(sysconfig.get_path("stdlib"), "EXTERNALLY-MANAGED"))
-    return f"run: {python} -m pip install --user {'--break-system-packages ' if managed else ''}{packages}"
-
-
 def _import_onnxruntime():
     try:
         import onnxruntime
     except ImportError as error:
         raise ShadingError("Neural Hillshade needs the Python package onnxruntime, which the Python "
-                           f"of QGIS cannot import ({error}). To install it, {onnxruntime_install_hint()}, "
+                           f"of QGIS cannot import ({error}). Restart desktop QGIS to be offered a one-click "
+                           f"install into your QGIS profile. To install it by hand, {onnxruntime_install_hint()}; "
                            "then restart QGIS.") from error
     return onnxruntime
 

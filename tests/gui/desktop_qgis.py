@@ -1,0 +1,147 @@
+"""Drives a real desktop QGIS with the plugin: started by run_desktop_qgis.py as
+`qgis --code tests/gui/desktop_qgis.py`, with NEURAL_HILLSHADE_DESKTOP holding its settings as JSON:
+{"dem": DEM, "out": FOLDER, "offer": true|false}.
+
+With "offer", QGIS's Python has no onnxruntime: the plugin's offer must appear, is answered Install
+and the installation must finish. Then the DEM is loaded (tinted), the Processing dialog of
+neuralhillshade:shade is shown and grabbed, the algorithm runs with the dialog's defaults
+(processing.runAndLoadResults) and the main window is grabbed with the result above the DEM.
+FOLDER/report.json tells what was seen ("error" holds the traceback of a failure), the screenshots
+go to FOLDER (offer.png, dialog.png, canvas.png), and QGIS quits.
+"""
+import json
+import os
+import sys
+import time
+import traceback
+
+import processing
+from qgis.core import (QgsApplication, QgsColorRampShader, QgsGradientColorRamp, QgsGradientStop, QgsProject,
+                       QgsRasterShader, QgsSingleBandPseudoColorRenderer)
+from qgis.PyQt.QtCore import QTimer
+from qgis.PyQt.QtGui import QColor, QPainter
+from qgis.PyQt.QtWidgets import QApplication, QMessageBox, QProgressDialog
+from qgis.utils import iface, plugins
+
+ALGORITHM = "neuralhillshade:shade"
+PLUGIN = "neural_hillshade"
+SETTINGS = json.loads(os.environ["NEURAL_HILLSHADE_DESKTOP"])
+report = {}
+
+
+def save(widget, name):
+    path = os.path.join(SETTINGS["out"], name)
+    assert widget.grab().save(path), f"could not write {path}"
+    report.setdefault("screenshots", []).append(path)
+
+
+def wait_for(condition, seconds, what):
+    """Yields (to the event loop) until condition() returns something true, which it returns."""
+    deadline = time.monotonic() + seconds
+    while True:
+        found = condition()
+        if found:
+            return found
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"waited {seconds} s for {what}")
+        yield 0.2
+
+
+def visible(kind):
+    shown = [widget for widget in QApplication.topLevelWidgets() if isinstance(widget, kind) and widget.isVisible()]
+    return shown[0] if shown else None
+
+
+def answer_the_offer():
+    box = yield from wait_for(lambda: visible(QMessageBox), 30, "the offer to install onnxruntime")
+    report["offer"] = {"text": box.text(), "informative": box.informativeText(), "details": box.detailedText(),
+                       "buttons": [button.text() for button in box.buttons()]}
+    yield 0.3
+    save(box, "offer.png")
+    next(button for button in box.buttons() if button.text() == "Install").click()
+    yield from wait_for(lambda: visible(QProgressDialog), 10, "the installation's progress dialog")
+    yield from wait_for(lambda: not visible(QProgressDialog), 240, "the installation to finish")
+    failure = visible(QMessageBox)
+    assert failure is None, f"the installation failed: {failure.text()}"
+    report["installed"] = [item.text() for item in iface.messageBar().items()]
+
+
+def tint(layer):
+    """Hypsometric colours under the shading, as a map would have them."""
+    stats = layer.dataProvider().bandStatistics(1)
+    colours = ["#5d8c4a", "#a9c07a", "#e8dca0", "#c8a27a", "#f4f1ec"]
+    ramp = QgsGradientColorRamp(QColor(colours[0]), QColor(colours[-1]), False,
+                                [QgsGradientStop(i / 4, QColor(c)) for i, c in enumerate(colours[1:-1], 1)])
+    shader = QgsColorRampShader(stats.minimumValue, stats.maximumValue, ramp)
+    shader.classifyColorRamp(5)
+    raster_shader = QgsRasterShader()
+    raster_shader.setRasterShaderFunction(shader)
+    layer.setRenderer(QgsSingleBandPseudoColorRenderer(layer.dataProvider(), 1, raster_shader))
+
+
+def scenario():
+    window = iface.mainWindow()
+    window.resize(1400, 900)
+    window.move(0, 0)
+    assert PLUGIN in plugins, f"QGIS did not start the plugin (started: {sorted(plugins)})"
+    if SETTINGS["offer"]:
+        yield from answer_the_offer()
+    dem = iface.addRasterLayer(SETTINGS["dem"], "DEM")
+    assert dem and dem.isValid(), f"QGIS could not load {SETTINGS['dem']}"
+    tint(dem)
+
+    dialog = processing.createAlgorithmDialog(ALGORITHM, {"INPUT": dem.id()})
+    assert dialog is not None, f"no dialog for {ALGORITHM}: the provider is not registered"
+    dialog.show()
+    yield 1.0
+    wrappers = dialog.mainWidget().wrappers
+    report["dialog"] = {"title": dialog.windowTitle(), "parameters": sorted(wrappers),
+                        "labels": [wrapper.wrappedLabel().text() for wrapper in wrappers.values()
+                                   if wrapper.wrappedLabel() is not None]}
+    save(dialog, "dialog.png")
+    dialog.close()
+
+    results = processing.runAndLoadResults(ALGORITHM, {"INPUT": dem.id(), "OUTPUT": "TEMPORARY_OUTPUT"})
+    assert results, f"{ALGORITHM} failed"
+    report["output"] = results["OUTPUT"]
+    order = QgsProject.instance().layerTreeRoot().layerOrder()
+    shading = next((layer for layer in order if layer.source() == results["OUTPUT"]), None)
+    report["layers"] = [layer.name() for layer in order]   # top first
+    assert shading is not None, f"the result {results['OUTPUT']} is not in the project's layers {report['layers']}"
+    stats = shading.dataProvider().bandStatistics(1)
+    report["shading"] = {"name": shading.name(), "valid": shading.isValid(),
+                         "above_dem": order.index(shading) < order.index(dem),
+                         "multiply": shading.blendMode() == QPainter.CompositionMode.CompositionMode_Multiply,
+                         "cells": [shading.width(), shading.height()], "dem_cells": [dem.width(), dem.height()],
+                         "range": [stats.minimumValue, stats.maximumValue]}
+    canvas = iface.mapCanvas()
+    canvas.setExtent(dem.extent())
+    canvas.refresh()
+    yield 0.5
+    yield from wait_for(lambda: not canvas.isDrawing(), 30, "the map canvas to render")
+    # what the message bar said (PROJ's datum-grid warning for the NAD27 DEM, the installation), then cleared
+    report["messages"] = [item.text() for item in iface.messageBar().items()]
+    iface.messageBar().clearWidgets()
+    yield 0.5
+    save(window, "canvas.png")
+    # where the algorithm imported onnxruntime from: the profile's folder after an installation
+    report["onnxruntime"] = {"file": sys.modules["onnxruntime"].__file__,
+                             "profile": QgsApplication.qgisSettingsDirPath()}
+
+
+def step(steps):
+    """Run the next part of the scenario after the delay the previous part yielded; then quit."""
+    try:
+        QTimer.singleShot(int(next(steps) * 1000), lambda: step(steps))
+        return
+    except StopIteration:
+        pass
+    except Exception:  # noqa: BLE001 (everything that went wrong goes into the report)
+        report["error"] = traceback.format_exc()
+    with open(os.path.join(SETTINGS["out"], "report.json"), "w") as file:
+        json.dump(report, file, indent=1)
+    QgsProject.instance().clear()   # QGIS 3.22 crashes when it quits with layers still loaded
+    QgsApplication.exit(1 if "error" in report else 0)
+
+
+QTimer.singleShot(500, lambda: step(scenario()))
