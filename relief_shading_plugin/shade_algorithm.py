@@ -176,6 +176,7 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         self.models = shipped_models()
         azimuth = _optional_number("AZIMUTH", 0, 360)
         azimuth.setGuiDefaultValueOverride(CARTOGRAPHIC_LIGHT)   # the dialog shows 315, not "Not set"
+        azimuth.setMetadata({"widget_wrapper": {"decimals": 1}})   # 315.0, not 315.000000
         for parameter in (
                 QgsProcessingParameterRasterLayer("INPUT", LABELS["INPUT"]),
                 # optional, so that qgis_process applies the default of band 1 when BAND is not given

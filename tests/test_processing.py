@@ -191,7 +191,7 @@ def test_toolbox_dialog_has_short_labels_and_shows_real_defaults(toolbox_dialog)
     shown = json.loads(toolbox_dialog[0]["widgets"])   # name: [label, spin box text]
     assert list(shown) == NAMES
     assert {name: label for name, (label, _) in shown.items() if len(label) > 50} == {}
-    assert float(shown["AZIMUTH"][1]) == 315 and shown["BLEND"][1] == "20"
+    assert shown["AZIMUTH"][1] == "315.0" and shown["BLEND"][1] == "20"
     # chosen from the DEM when empty: no invented number
     assert shown["K_MIN"][1] == shown["K_MAX"][1] == shown["CELL_SIZE"][1] == "Not set"
     assert shown["K_MIN"][0] == "Lowest relative elevation K min (0-1) [optional]"
