@@ -20,14 +20,16 @@ MODEL ?=
 
 setup: $(STAMP)
 
-# apt as root, only when a package is missing; then the venv, only when requirements.txt changed
-$(STAMP): requirements.txt
+# apt as root, only when a package is missing; then the venv, only when requirements.txt or pyproject.toml
+# changed; then the command neural-hillshade into .venv/bin (this tree, editable; its dependencies are above)
+$(STAMP): requirements.txt pyproject.toml
 	@dpkg -s $(APT_PACKAGES) >/dev/null 2>&1 || { \
 	  echo "Installing $(APT_PACKAGES)"; \
 	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(APT_PACKAGES); }
 	test -x $(PYTHON) || /usr/bin/python3 -m venv --system-site-packages $(VENV)
 	$(PYTHON) -m pip install -q --disable-pip-version-check \
 	  "numpy==$$(/usr/bin/python3 -c 'import numpy; print(numpy.__version__)')" -r requirements.txt
+	$(PYTHON) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --no-warn-script-location -e .
 	touch $@
 
 models: setup

@@ -33,10 +33,12 @@ def _import_onnxruntime():
     return onnxruntime
 
 
-def session_options(onnxruntime):
+def session_options(onnxruntime, threads=None):
+    """`threads`: the cores the session may use (default: all of this computer's); a process that shares
+    the computer with others, such as a Dask worker, sets its own share."""
     options = onnxruntime.SessionOptions()
     options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
-    options.intra_op_num_threads = os.cpu_count() or 1
+    options.intra_op_num_threads = threads or os.cpu_count() or 1
     return options
 
 
@@ -152,13 +154,14 @@ def model_file(path, precision="auto"):
     return path
 
 
-def load_model(path):
-    """Open and validate a model; a ShadingError says plainly what does not fit the contract."""
+def load_model(path, threads=None):
+    """Open and validate a model (running on `threads` cores, see session_options); a ShadingError says
+    plainly what does not fit the contract."""
     onnxruntime = _import_onnxruntime()
     if not os.path.isfile(path):
         raise ShadingError(f"The model file {path} does not exist.")
     try:
-        session = onnxruntime.InferenceSession(path, sess_options=session_options(onnxruntime),
+        session = onnxruntime.InferenceSession(path, sess_options=session_options(onnxruntime, threads),
                                                providers=execution_providers(onnxruntime))
     except Exception as error:
         raise ShadingError(f"The model file {path} is not a readable ONNX model ({error}).") from error

@@ -1,9 +1,14 @@
 """Shade a DEM file with a relief-shading model, window by window.
 
-The block loop lives here; what each tile computes is the model's business. Per window of the
-output grid: find the lattice tiles it needs (see tiling and rotation), shade those not cached,
-blend them, turn the result back onto the grid and write it.
+The block loop lives here; what each tile computes is the model's business. A run is planned once
+for the whole raster (plan_shading: the model, the grid, the elevation and K ranges, the light's
+rotation and the tile lattice), then its windows are shaded: per window of the output grid, find the
+lattice tiles it needs (see tiling and rotation), shade those not cached, blend them, turn the
+result back onto the grid and write it. Because the lattice is global, any area of the grid can be
+shaded apart from the rest (shade_area) and its cells come out as the whole run makes them:
+shade_dem shades every window in one process, other adapters split the windows over many.
 """
+import dataclasses
 import math
 import os
 import tempfile
@@ -13,14 +18,16 @@ from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
+from osgeo import gdal
 
 from .errors import ShadingError
-from .grid import ground_cells, metres_per_cell, native_grid, shading_grid
+from .grid import Grid, ground_cells, metres_per_cell, native_grid, shading_grid
 from .model import load_model, model_file
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range, normalise_elevation
-from .raster_io import Elevations, ShadingWriter, gdal_exceptions, open_elevation, refuse_overwriting, resampled
+from .raster_io import (FILL_DISTANCE, Elevations, ShadingWriter, gdal_exceptions, open_elevation, refuse_overwriting,
+                        resampled)
 from .rotation import Rotation, sample, sample_axes
-from .tiling import SIZE_MULTIPLE, TileGeometry
+from .tiling import SIZE_MULTIPLE, TileGeometry, reflect
 from .windows import Window, windows
 
 SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
@@ -205,13 +212,6 @@ class TileShader:
         return u0, v0, values
 
 
-def shade_dem(input_path, output_path, model_path, options=None, report=None):
-    """Shade band `options.band` of a DEM into an 8-bit GeoTIFF; returns a ShadeResult."""
-    options, report = options or ShadeOptions(), report or Report()
-    with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
-        return _shade(input_path, output_path, model_path, options, report, workdir)
-
-
 def _check_ranges(options):
     if options.k_min is not None and options.k_max is not None:
         check_k_range(options.k_min, options.k_max)
@@ -268,13 +268,14 @@ def _cell_size_warning(cells, cell_m, info):
     return None
 
 
-def _shade_windows(plan, shader, elevations, writer, report):
-    """The block loop: shade the tiles each window needs, write the window, forget spent tiles."""
-    last_use = {tile: i for i, (_, _, needed) in enumerate(plan) for tile in needed}
+def _shade_windows(windows, shader, elevations, writer, origin, report):
+    """The block loop: shade the tiles each window needs, write the window, forget spent tiles.
+    Windows are cells of the grid; the writer's raster starts at grid cell `origin` (row, col)."""
+    last_use = {tile: i for i, (_, _, needed) in enumerate(windows) for tile in needed}
     inputs = shader.inputs(list(last_use))   # dicts keep the order of first need
     shaded, started = 0, time.perf_counter()
     try:
-        for index, (window, polygon, needed) in enumerate(plan):
+        for index, (window, polygon, needed) in enumerate(windows):
             for tile in needed:
                 if tile not in shader.cache:
                     if report.cancelled():
@@ -287,7 +288,8 @@ def _shade_windows(plan, shader, elevations, writer, report):
                         report.info(f"The first tile took {seconds:.2f} s: about {seconds * len(last_use):.0f} s "
                                     f"for all {len(last_use)} tiles on this computer.")
             shading = shader.on_grid(needed, polygon, window)
-            writer.write(window, shading, elevations.valid(window.row, window.col, window.height, window.width))
+            writer.write(dataclasses.replace(window, row=window.row - origin[0], col=window.col - origin[1]),
+                         shading, elevations.valid(window.row, window.col, window.height, window.width))
             for tile in needed:
                 if last_use[tile] == index:
                     del shader.cache[tile]
@@ -296,8 +298,141 @@ def _shade_windows(plan, shader, elevations, writer, report):
     return len(last_use)
 
 
-def _shade(input_path, output_path, model_path, options, report, workdir):
-    started = time.perf_counter()
+@dataclass
+class ShadingPlan:
+    """A run decided once for the whole raster, so that any process shades any area of it alike.
+
+    Plain values (paths, numbers, the lattice): they travel to other processes as they are, and each
+    opens the source and the model itself (shade_area). `all_windows`, the (window, lattice polygon,
+    tiles it needs) of the whole grid, stays in the process that planned: it does not travel.
+    """
+    source: str          # the raster that is read: the DEM, or its copy resampled onto the grid
+    band: int
+    model_path: str      # the model file that runs (the int8 sibling where that was chosen)
+    model_name: str
+    azimuth: float
+    grid: Grid
+    projection: str
+    cell_m: float
+    scanned: tuple       # (lowest, highest elevation, nodata cells) of the source: its one scan
+    z_range: tuple
+    k_range: tuple
+    rotation: Rotation
+    tiles: TileGeometry
+    window: int
+    metadata: dict
+    all_windows: Optional[list] = None
+
+    def __getstate__(self):
+        return {**self.__dict__, "all_windows": None}
+
+    @property
+    def tile_count(self):
+        return len({tile for _, _, needed in self.all_windows for tile in needed})
+
+    def window_plan(self, area):
+        """(window, lattice polygon, tiles it needs) for the windows of `area`, a Window of the grid."""
+        plan = []
+        for window in windows(area.height, area.width, self.window):
+            window = dataclasses.replace(window, row=area.row + window.row, col=area.col + window.col)
+            polygon = lattice_polygon(self.rotation, window)
+            plan.append((window, polygon, tiles_for_window(self.tiles, polygon)))
+        return plan
+
+    def area_grid(self, area):
+        """The grid of the cells of `area`."""
+        grid = self.grid
+        return dataclasses.replace(grid, x0=grid.x0 + area.col * grid.cell_x, y0=grid.y0 - area.row * grid.cell_y,
+                                   width=area.width, height=area.height)
+
+
+class _RegionBand:
+    """A band read with its cells shifted: cell (r, c) is the band's (r - row, c - col). So a copy of a
+    region of a raster reads in the whole raster's cells (row, col: the region's corner), and an area
+    of a raster reads as a band of its own (minus the area's corner). Cells beyond the band fail to
+    read (GDAL: access window out of range), never return other cells."""
+
+    def __init__(self, band, row, col):
+        self.band, self.row, self.col = band, row, col
+
+    def ReadAsArray(self, col, row, cols, rows):  # noqa: N802 (GDAL's names, as Elevations reads bands)
+        return self.band.ReadAsArray(col - self.col, row - self.row, cols, rows)
+
+    def GetMaskBand(self):  # noqa: N802
+        return _RegionBand(self.band.GetMaskBand(), self.row, self.col)
+
+
+class PlannedElevations(Elevations):
+    """Elevations as a process that shades one area sees them: lowest, highest and nodata cells from
+    the plan's one scan of the whole raster (`scanned`), and holes filled only around `region` (a
+    Window of the cells read; None: nothing is read, as in planning), in `workdir`. GDAL's fill looks
+    at most FILL_DISTANCE cells away along rows and columns, so filling the region grown by that much
+    gives its cells the values that the fill of the whole raster gives them."""
+
+    def __init__(self, dataset, band_index, scanned, region=None, workdir=None):
+        self._scanned, self._region = scanned, region
+        super().__init__(dataset, band_index, workdir)
+
+    def _range(self):
+        return self._scanned
+
+    def _fill(self, dataset, band_index, workdir):
+        if self._region is None:
+            return None
+        region = self._region
+        top, left = max(0, region.row - FILL_DISTANCE), max(0, region.col - FILL_DISTANCE)
+        bottom = min(self.height, region.row + region.height + FILL_DISTANCE)
+        right = min(self.width, region.col + region.width + FILL_DISTANCE)
+        view = gdal.Translate("", dataset, format="VRT", bandList=[band_index],
+                              srcWin=[left, top, right - left, bottom - top])
+        self._keep.append(view)
+        return _RegionBand(super()._fill(view, 1, workdir), top, left)
+
+
+class _AreaScan(Elevations):
+    """Planning's scan (Elevations._range) of one area of a band, read as a band of its own. It only
+    scans: an area may lack data where the raster does not, and it fills nothing."""
+
+    def __init__(self, band, area):   # not the base's, which would refuse an area without data
+        self.band = _RegionBand(band, -area.row, -area.col)
+        self.height, self.width = area.height, area.width
+
+
+def scan_area(dataset, band_index, area):
+    """(lowest, highest elevation, nodata cells) of the cells of `area` (a Window). The scan of a whole
+    raster, split into areas, is their lowest lowest, highest highest and summed nodata cells."""
+    return _AreaScan(dataset.GetRasterBand(band_index), area)._range()
+
+
+def _reflected_span(low, high, size):
+    """First and last cell that sampling between grid positions `low` and `high` reads, mirrored at the
+    raster's edges (a cell more on each side, so rounding never leaves one out)."""
+    cells = reflect(np.arange(math.floor(low) - 1, math.ceil(high) + 2), size)
+    return int(cells.min()), int(cells.max())
+
+
+def read_region(plan, tiles):
+    """The cells of the source (a Window) that shading lattice `tiles` reads."""
+    t, spans = plan.tiles, []
+    for ty, tx in tiles:
+        corners = [np.array([k * t.step - t.border, k * t.step - t.border + t.input_size - 1], float) for k in (ty, tx)]
+        rows, cols = plan.rotation.to_grid(*np.meshgrid(*corners, indexing="ij"))
+        spans.append(_reflected_span(rows.min(), rows.max(), plan.grid.height)
+                     + _reflected_span(cols.min(), cols.max(), plan.grid.width))
+    top, bottom = min(s[0] for s in spans), max(s[1] for s in spans)
+    left, right = min(s[2] for s in spans), max(s[3] for s in spans)
+    return Window(top, left, bottom - top + 1, right - left + 1)
+
+
+def plan_shading(input_path, output_path, model_path, options, report, workdir, scan=None):
+    """Open the DEM and the model, check everything, and decide the run for the whole raster: the grid,
+    the elevation range (one scan of every cell), the K range, the rotation, the tiles and the
+    windows. A resampled copy of the DEM, and the filled one, go into `workdir`. Returns (plan, model,
+    elevations): the model and the elevations open in this process.
+
+    `scan(source, band, height, width)`, where given, scans the raster that is read instead of this
+    process (e.g. split into areas over many, see scan_area) and returns (lowest, highest, nodata
+    cells); then holes are not filled here but by each process that shades an area (shade_area)."""
     dataset = open_elevation(input_path, options.band)
     running = model_file(model_path, options.precision)
     refuse_overwriting(output_path, dataset, {model_path, running})
@@ -323,7 +458,11 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
                        "expect a shading with little meaning. Shade a larger area or use finer cells.")
 
     source = (dataset, options.band) if grid == native else (resampled(dataset, options.band, grid, workdir), 1)
-    elevations = Elevations(*source, workdir)
+    source_path = source[0].GetDescription()
+    if scan is None:
+        elevations = Elevations(*source, workdir)
+    else:
+        elevations = PlannedElevations(*source, scan(source_path, source[1], grid.height, grid.width))
     z_range = (elevations.z_min, elevations.z_max) if options.z_min is None else (options.z_min, options.z_max)
     k_range = _k_range(info, options, z_range, cell_m, report)
     report.info(f"Elevations {elevations.z_min:.6g} to {elevations.z_max:.6g}; normalised from "
@@ -338,26 +477,57 @@ def _shade(input_path, output_path, model_path, options, report, workdir):
     tiles = choose_tiles(info, options, rotation, grid.height, grid.width)
     report.info(f"Light from {azimuth:g} degrees (the DEM turned {rotation.angle:g} degrees); tiles of "
                 f"{tiles.input_size} cells shading their central {tiles.output_size}, blended over {tiles.blend}.")
-
-    plan = [(w, lattice_polygon(rotation, w)) for w in windows(grid.height, grid.width, options.window)]
-    plan = [(w, polygon, tiles_for_window(tiles, polygon)) for w, polygon in plan]
-    tile_total = len({tile for _, _, needed in plan for tile in needed})
-    report.info(f"Shading {grid.width * grid.height:,} cells: {tile_total} tiles, {tile_total * tiles.input_size ** 2:,} "
-                "cells computed by the network (the time it takes follows from the first tile).")
     metadata = {"TIFFTAG_SOFTWARE": "Neural Hillshade", "TIFFTAG_COPYRIGHT": info.attribution,
                 "NEURAL_HILLSHADE_MODEL": info.name, "NEURAL_HILLSHADE_MODEL_FILE": os.path.basename(model.path),
                 "NEURAL_HILLSHADE_AZIMUTH": f"{azimuth:g}",
                 "NEURAL_HILLSHADE_K_RANGE": f"{k_range[0]:g} {k_range[1]:g}",
                 "NEURAL_HILLSHADE_Z_RANGE": f"{z_range[0]:.8g} {z_range[1]:.8g}",
                 "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
-    writer = ShadingWriter(output_path, grid, dataset.GetProjection(), metadata)
+    plan = ShadingPlan(source_path, source[1], model.path, info.name, azimuth, grid,
+                       dataset.GetProjection(), cell_m, (elevations.z_min, elevations.z_max, elevations.missing),
+                       z_range, k_range, rotation, tiles, options.window, metadata)
+    plan.all_windows = plan.window_plan(Window(0, 0, grid.height, grid.width))
+    report.info(f"Shading {grid.width * grid.height:,} cells: {plan.tile_count} tiles, "
+                f"{plan.tile_count * tiles.input_size ** 2:,} cells computed by the network (the time it takes "
+                "follows from the first tile).")
+    return plan, model, elevations
+
+
+def write_shading(plan, model, elevations, windows, path, area, report):
+    """Shade `windows` of `area` (a Window of the grid) into an 8-bit GeoTIFF of the area at `path`,
+    which appears only when complete. Returns (the file written, the tiles shaded)."""
+    writer = ShadingWriter(path, plan.area_grid(area), plan.projection, plan.metadata)
     try:
-        tile_count = _shade_windows(plan, TileShader(model, elevations, rotation, tiles, z_range, k_range),
-                                    elevations, writer, report)
+        shader = TileShader(model, elevations, plan.rotation, plan.tiles, plan.z_range, plan.k_range)
+        tile_count = _shade_windows(windows, shader, elevations, writer, (area.row, area.col), report)
         writer.commit()
     except BaseException:
         writer.discard()
         raise
+    return writer.path, tile_count
+
+
+def shade_area(plan, model, area, path):
+    """Shade the cells of `area` (a Window of the plan's grid) into their own GeoTIFF at `path`,
+    reading only the cells of the source its tiles need: one task of a run split over processes.
+    `model` is the plan's model file, loaded in this process. Returns (the file written, the tiles
+    shaded); a tile that several areas need is shaded by each."""
+    with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
+        area_windows = plan.window_plan(area)
+        region = read_region(plan, {tile for _, _, needed in area_windows for tile in needed})
+        elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.scanned, region,
+                                       workdir)
+        return write_shading(plan, model, elevations, area_windows, path, area, Report())
+
+
+def shade_dem(input_path, output_path, model_path, options=None, report=None):
+    """Shade band `options.band` of a DEM into an 8-bit GeoTIFF; returns a ShadeResult."""
+    options, report = options or ShadeOptions(), report or Report()
+    started = time.perf_counter()
+    with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
+        plan, model, elevations = plan_shading(input_path, output_path, model_path, options, report, workdir)
+        whole = Window(0, 0, plan.grid.height, plan.grid.width)
+        path, tile_count = write_shading(plan, model, elevations, plan.all_windows, output_path, whole, report)
     seconds = time.perf_counter() - started
-    report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s; wrote {writer.path}.")
-    return ShadeResult(writer.path, info.name, azimuth, k_range, z_range, cell_m, seconds)
+    report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s; wrote {path}.")
+    return ShadeResult(path, plan.model_name, plan.azimuth, plan.k_range, plan.z_range, plan.cell_m, seconds)

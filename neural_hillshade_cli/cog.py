@@ -1,0 +1,58 @@
+"""The one output file: a Cloud-Optimized GeoTIFF, from the shading of one process or from the blocks
+that the workers of a cluster shaded, and moved to OUTPUT only when complete."""
+import os
+import signal
+from xml.sax.saxutils import escape
+
+from osgeo import gdal
+
+# DEFLATE with the horizontal predictor at every level; overviews averaged (nodata 0 stays out of them)
+COG_OPTIONS = ["COMPRESS=DEFLATE", "PREDICTOR=YES", "OVERVIEW_COMPRESS=DEFLATE", "OVERVIEW_PREDICTOR=YES",
+               "OVERVIEW_RESAMPLING=AVERAGE", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS"]
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SOURCE = ('<SimpleSource><SourceFilename relativeToVRT="0">{path}</SourceFilename><SourceBand>1</SourceBand>'
+          '<SrcRect xOff="0" yOff="0" xSize="{width}" ySize="{height}"/>'
+          '<DstRect xOff="{col}" yOff="{row}" xSize="{width}" ySize="{height}"/></SimpleSource>')
+
+
+def mosaic(plan, blocks, path):
+    """A VRT at `path` of the shaded blocks, [(area, GeoTIFF)], each at its cells of the plan's grid
+    (whole cell offsets, never worked out again from coordinates); the band as the blocks have it."""
+    first = gdal.Open(blocks[0][1])
+    template = first.GetRasterBand(1)
+    vrt = gdal.GetDriverByName("VRT").Create(path, plan.grid.width, plan.grid.height, 0)
+    vrt.SetGeoTransform(plan.grid.geotransform)
+    if plan.projection:
+        vrt.SetProjection(plan.projection)
+    vrt.SetMetadata(plan.metadata)
+    vrt.AddBand(template.DataType)
+    band = vrt.GetRasterBand(1)
+    band.SetNoDataValue(template.GetNoDataValue())
+    band.SetColorInterpretation(template.GetColorInterpretation())
+    band.SetDescription(template.GetDescription())
+    for index, (area, block) in enumerate(blocks):
+        band.SetMetadataItem(f"source_{index}", SOURCE.format(path=escape(block), width=area.width,
+                                                              height=area.height, col=area.col, row=area.row),
+                             "new_vrt_sources")
+    vrt.FlushCache()
+    return path
+
+
+def write_cog(source, output, partial, progress):
+    """Translate the raster at `source` into a COG at `partial`, then move it to `output` (the same
+    folder, so the move is atomic). progress(fraction) follows GDAL's work. Ctrl-C (or SIGTERM) stops
+    GDAL through its progress callback, which cannot raise, and then raises KeyboardInterrupt."""
+    stop = []
+    handlers = {number: signal.signal(number, lambda *_: stop.append(True)) for number in STOP_SIGNALS}
+    try:
+        gdal.Translate(partial, source, format="COG", creationOptions=COG_OPTIONS,
+                       callback=lambda fraction, *_: 0 if stop else progress(fraction) or 1)
+    except RuntimeError:
+        if not stop:
+            raise
+    finally:
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+    if stop:
+        raise KeyboardInterrupt
+    os.replace(partial, output)

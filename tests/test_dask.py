@@ -1,0 +1,176 @@
+"""`neural-hillshade` on a real Dask cluster (`dask scheduler` and `dask worker` processes on 127.0.0.1):
+the same COG, cell for cell, as the core in one process, for any number of workers and any block size,
+also when a worker dies in the middle of the run."""
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from osgeo import gdal
+
+from relief_shading_plugin.core import ShadeOptions, shade_dem
+from test_cli import COMMAND, LAMBERT, assert_same_shading, cli
+
+DASK = os.path.join(os.path.dirname(sys.executable), "dask")
+NETWORK = "models/neural_swisstopo_smr100.onnx"
+
+
+def free_port():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class Cluster:
+    """A scheduler and `workers` worker processes of one thread each, in `folder`."""
+
+    def __init__(self, folder, workers, nanny=True):
+        self.address = f"tcp://127.0.0.1:{free_port()}"
+        common = {"cwd": folder, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        self.processes = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port",
+                                            self.address.rsplit(":", 1)[1], "--no-dashboard"], **common)]
+        self.processes += [subprocess.Popen([DASK, "worker", self.address, "--nthreads", "1", "--nworkers", "1",
+                                             "--no-dashboard", "--host", "127.0.0.1",
+                                             "--nanny" if nanny else "--no-nanny"], **common)
+                           for _ in range(workers)]
+        with self.client() as client:
+            client.wait_for_workers(workers, timeout=120)
+
+    def client(self):
+        from dask.distributed import Client
+        return Client(self.address, timeout="60s")
+
+    def stop(self):
+        for process in self.processes[::-1]:
+            process.terminate()
+        for process in self.processes:
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                process.kill()
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    cluster = Cluster(tmp_path_factory.mktemp("cluster"), workers=2)
+    yield cluster
+    cluster.stop()
+
+
+@pytest.fixture(scope="module")
+def terrain(san_gabriel, tmp_path_factory):
+    """The San Gabriel Mountains resampled to 2000 x 1075 cells of 18 m, with holes: a lake, a strip and
+    a missing corner larger than the reach of the fill."""
+    path = str(tmp_path_factory.mktemp("dem") / "terrain.tif")
+    gdal.Warp(path, san_gabriel, width=2000, height=1075, resampleAlg="cubic", outputType=gdal.GDT_Float32,
+              dstNodata=-9999, creationOptions=["TILED=YES"])
+    dataset = gdal.Open(path, gdal.GA_Update)
+    z = dataset.ReadAsArray()
+    z[300:380, 500:900] = -9999
+    z[:, 1200:1215] = -9999
+    z[700:, 1400:] = -9999
+    dataset.GetRasterBand(1).WriteArray(z)
+    dataset = None
+    return path
+
+
+def core(dem, folder, model=LAMBERT, **options):
+    path = str(folder / "core.tif")
+    shade_dem(dem, path, model, ShadeOptions(**options))
+    return path
+
+
+@pytest.mark.parametrize("options, block", [
+    ({}, 700),
+    ({"azimuth": 100.0, "cell_size": 25.0, "blend": 10}, 1024),
+    ({"tile_size": 256, "k_min": 0.1, "k_max": 0.5}, 333),
+], ids=["defaults-700", "turned-resampled-1024", "paper-tiles-333"])
+def test_a_cluster_gives_the_cores_shading(cluster, terrain, tmp_path, options, block):
+    reference = core(terrain, tmp_path, **options)
+    flags = [f"--{name.replace('_', '-')}={value}" for name, value in options.items()]
+    output = tmp_path / "out" / "shading.tif"
+    output.parent.mkdir()
+    done = cli("--model-file", LAMBERT, *flags, "--scheduler", cluster.address, "--block-size", block, terrain, output)
+    assert done.returncode == 0, done.stderr
+    assert "Scanning the elevations on 2 workers" in done.stdout and "more than one process" in done.stdout
+    assert_same_shading(output, reference)
+    assert os.listdir(output.parent) == ["shading.tif"], "the blocks are gone"
+
+
+def test_local_workers_with_the_shipped_network(terrain, tmp_path):
+    """--workers 2 starts a cluster of two processes; the network, on a piece of the terrain."""
+    piece = str(tmp_path / "piece.tif")
+    gdal.Translate(piece, terrain, srcWin=[1000, 300, 900, 600])
+    reference = core(piece, tmp_path, NETWORK)
+    output = tmp_path / "shading.tif"
+    done = cli("--workers", "2", "--block-size", "512", piece, output)
+    assert done.returncode == 0, done.stderr
+    assert "Shading 4 blocks of up to 512 x 512 cells on 2 workers" in done.stdout
+    assert_same_shading(output, reference)
+
+
+def _kill_a_busy_worker(client, run):
+    """Wait until each worker shades a block, then SIGKILL one; returns its address."""
+    pids, deadline = client.run(os.getpid), time.monotonic() + 120
+    while True:
+        busy = {worker for worker, keys in client.processing().items() if any("-block-" in str(k) for k in keys)}
+        if busy == set(pids):
+            break
+        assert run.poll() is None and time.monotonic() < deadline, run.communicate()
+        time.sleep(0.05)
+    victim = next(iter(pids))
+    os.kill(pids[victim], signal.SIGKILL)
+    return victim
+
+
+def test_a_worker_killed_in_the_middle_of_the_run(terrain, tmp_path):
+    """SIGKILL to one of two workers (no nanny to restart it) while both shade blocks: its task runs again
+    on the other, and the COG is complete and the same."""
+    reference = core(terrain, tmp_path, NETWORK, tile_size=256)
+    cluster, output = Cluster(tmp_path, workers=2, nanny=False), tmp_path / "shading.tif"
+    try:
+        with cluster.client() as client:
+            run = subprocess.Popen([COMMAND, "--tile-size", "256", "--scheduler", cluster.address, "--block-size",
+                                    "256", terrain, output], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            victim = _kill_a_busy_worker(client, run)
+            _, stderr = run.communicate(timeout=300)
+            assert run.returncode == 0, stderr
+            assert victim not in client.scheduler_info()["workers"] and len(client.scheduler_info()["workers"]) == 1
+    finally:
+        cluster.stop()
+    assert_same_shading(output, reference)
+
+
+def test_a_cancelled_cluster_run_leaves_nothing(cluster, terrain, tmp_path):
+    output = tmp_path / "out" / "shading.tif"
+    output.parent.mkdir()
+    run = subprocess.Popen([COMMAND, "--model-file", LAMBERT, "--tile-size", "256", "--scheduler", cluster.address,
+                            "--block-size", "200", terrain, output], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    next(line for line in run.stdout if line.startswith("Shading") and "blocks" in line)
+    run.send_signal(signal.SIGINT)
+    _, stderr = run.communicate(timeout=120)
+    assert run.returncode == 130 and stderr.strip() == "neural-hillshade: cancelled: no output was written"
+    time.sleep(1)   # tasks that were running when the run was cancelled find their folder gone
+    assert os.listdir(output.parent) == []
+    with cluster.client() as client:
+        assert not any(client.processing().values()), "the run's tasks are cancelled"
+
+
+def test_the_result_does_not_depend_on_the_block_size(cluster, terrain, tmp_path):
+    """Blocks of 150 cells (each tile shaded by many blocks) and one block for the whole raster."""
+    piece = str(tmp_path / "piece.tif")
+    gdal.Translate(piece, terrain, srcWin=[100, 200, 600, 500])
+    shadings = []
+    for block in (150, 600):
+        output = tmp_path / f"shading{block}.tif"
+        done = cli("--model-file", LAMBERT, "--azimuth", "200", "--scheduler", cluster.address, "--block-size", block,
+                   piece, output)
+        assert done.returncode == 0, done.stderr
+        shadings.append(gdal.Open(str(output)).ReadAsArray())
+    np.testing.assert_array_equal(*shadings)
+    assert_same_shading(tmp_path / "shading150.tif", core(piece, tmp_path, azimuth=200.0))
