@@ -140,9 +140,11 @@ def test_lambert_features_light_a_slope_facing_each_azimuth_fully():
         assert lambert(p, q, azimuth + 180).item() == pytest.approx(0.0, abs=1e-7)
 
 
-@pytest.mark.parametrize("coarse", [False, True])
-def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the_crop(coarse):
-    cfg = Config(coarse_unet=coarse, channels=(4, 8, 8, 8, 8) if coarse else (4, 4, 8, 8, 8, 8))
+@pytest.mark.parametrize("coarse, broad", [(False, False), (True, False), (True, True)])
+def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the_crop(coarse, broad):
+    """At the start the network is its Lambert shading (with `broad`: blurred by the detail band's sigma 1)."""
+    from training.model import blur
+    cfg = Config(coarse_unet=coarse, broad_unet=broad, channels=(4, 8, 8, 8, 8) if coarse else (4, 4, 8, 8, 8, 8))
     net = network(cfg, (0.0, 1000.0)).eval()
     dem = gdal.Open(os.path.join(SHARED, "data", "dems", "san_gabriel_mountains_30m.tif")).ReadAsArray()
     z = torch.from_numpy(normalise_elevation(dem[:256, :320].astype(np.float64), float(dem.min()),
@@ -151,7 +153,8 @@ def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the
         out = Shader(net, 50)(z)
         p, q = torch.nn.functional.conv2d(torch.nn.functional.pad(z, (1, 1, 1, 1), mode="replicate"),
                                           net.gradient).split(1, 1)
-        expected = (lambert(p, q, 315) + 0.07)[..., 50:-50, 50:-50].clamp(0, 1)
+        lit = blur(lambert(p, q, 315), 1) if broad else lambert(p, q, 315)
+        expected = (lit + 0.07)[..., 50:-50, 50:-50].clamp(0, 1)
     assert out.shape == (1, 1, 156, 220) and expected.std() > 0.05
     assert torch.abs(out - expected).max() < 1e-5   # the mix's band-pass of a constant is 0 inside
 

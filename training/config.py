@@ -40,7 +40,7 @@ class Config:
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
     coarse_unet: bool = True       # SlopeShading's U-Net on 2 x 2 cells, the light mix adds the detail
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
-    broad_unet: bool = False       # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
+    broad_unet: bool = True        # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
     train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     max_dropout: float = 0.2       # innermost level; lighter than the paper
@@ -58,7 +58,8 @@ class Config:
     threads: int = 2
     name: str = "neural_swisstopo_smr100"
     description: str = ("U-Net relief shading (Jenny et al. 2020) trained on swisstopo's hand-drawn "
-                        "1:100,000 relief (SMR100) around Interlaken, read from DHM25 and Terrain Tiles")
+                        "1:100,000 relief (SMR100) around Interlaken, read from DHM25 and Terrain Tiles; the "
+                        "U-Net draws the broad forms, a learnt mix of Lambert shadings the detail")
     attribution: str = "Source: Federal Office of Topography swisstopo"   # the relief's; a source adds its DEM's
     license: str = ("Model: same terms as the project. Training data: swisstopo open government data, "
                     "free use including commercial, provided the source is named")

@@ -1,5 +1,7 @@
 """Validation figures on the validation region, computed exactly as the project's yardstick
 (../shared/eval/interlaken_metrics.py): same 10 m cells, slope thresholds, band-pass, SSIM."""
+import textwrap
+
 import numpy as np
 import matplotlib
 matplotlib.use("Agg")
@@ -95,7 +97,7 @@ class Validator:
             ax.set_title(name, fontsize=9)
             ax.axis("off")
         fig.suptitle(title, fontsize=9)
-        fig.text(0.5, 0.01, attribution, ha="center", fontsize=8)
-        fig.tight_layout(rect=(0, 0.03, 1, 0.97))
+        fig.text(0.5, 0.01, "\n".join(textwrap.wrap(attribution, 100)), ha="center", fontsize=7)
+        fig.tight_layout(rect=(0, 0.05, 1, 0.97))
         fig.savefig(path, dpi=90)
         plt.close(fig)
