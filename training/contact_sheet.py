@@ -2,8 +2,8 @@
 
     python -m training.contact_sheet MODEL.onnx OUT.png [--dems DIR]
 
-Each DEM is shaded at its own cell size with the raster's own elevation range (the plugin's
-defaults), beside gdaldem -multidirectional of the same grid for comparison.
+Each DEM is shaded with the plugin's defaults (its own cell size, the relative elevation range
+chosen from its terrain) or a fixed --k-range, beside gdaldem -multidirectional for comparison.
 """
 import argparse
 import glob
@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from osgeo import gdal
 
-from relief_shading_plugin.core import ShadingError, load_model, shade_dem
+from relief_shading_plugin.core import ShadeOptions, ShadingError, load_model, shade_dem
 from training.config import ROOT
 
 gdal.UseExceptions()
@@ -30,11 +30,11 @@ def hillshade(dem):
                               scale=111120 if degrees else 1).ReadAsArray()
 
 
-def neural(dem, model, folder):
+def neural(dem, model, folder, options=None):
     """The core's shading, or the core's message where it refuses the DEM."""
     out = os.path.join(folder, os.path.basename(dem))
     try:
-        result = shade_dem(dem, out, model)
+        result = shade_dem(dem, out, model, options)
     except ShadingError as error:
         return None, str(error)
     return np.ma.masked_equal(gdal.Open(out).ReadAsArray(), 0), f"{result.cell_size_m:.0f} m cells"
@@ -45,13 +45,16 @@ def main(argv=None):
     p.add_argument("model")
     p.add_argument("out")
     p.add_argument("--dems", default=DEMS)
+    p.add_argument("--k-range", type=float, nargs=2, metavar=("K_MIN", "K_MAX"),
+                   help="a fixed relative elevation range instead of the one chosen from each DEM")
     args = p.parse_args(argv)
+    options = ShadeOptions(k_min=args.k_range[0], k_max=args.k_range[1]) if args.k_range else None
     attribution = load_model(args.model).info.attribution
     dems = sorted(glob.glob(os.path.join(args.dems, "*.tif")))
     fig, axes = plt.subplots(2, len(dems), figsize=(2.2 * len(dems), 5.0), squeeze=False)
     with tempfile.TemporaryDirectory() as folder:
         for column, dem in enumerate(dems):
-            shading, note = neural(dem, args.model, folder)
+            shading, note = neural(dem, args.model, folder, options)
             for row, (image, label) in enumerate(((shading, "neural"), (hillshade(dem), "gdaldem -multidir"))):
                 ax = axes[row, column]
                 if image is None:
