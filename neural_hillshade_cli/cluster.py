@@ -10,6 +10,7 @@ task costs only that task: the scheduler gives it to another worker, which write
 import contextlib
 import functools
 import logging
+import math
 import os
 import resource
 import time
@@ -20,12 +21,17 @@ from osgeo import gdal
 
 from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.raster_io import gdal_exceptions, open_elevation
-from relief_shading_plugin.core.shade import scan_area, shade_area
+from relief_shading_plugin.core.shade import WINDOW, scan_area, shade_area
 from relief_shading_plugin.core.windows import windows
 
-BLOCK = 8192         # output cells per side of a block: tiles at block edges are shaded twice, so larger is faster
+# Output cells per side of a block, by default: a tile at a block's edge is shaded by both blocks, about
+# (1 + 1128 / side)^2 times the tiles of one process (x1.3 at 8192, x1.14 at 16384), so blocks are large:
+# at least SMALLEST_BLOCK, and up to LARGEST_BLOCK as long as each worker gets BLOCKS_PER_WORKER blocks
+# (all stay busy to the end); in whole windows of the core.
+SMALLEST_BLOCK, LARGEST_BLOCK = 8192, 16384
+BLOCKS_PER_WORKER = 3
 RETRIES = 2          # a task that fails (e.g. a network read) runs again, on any worker
-GDAL_CACHE = 256 * 2 ** 20   # bytes of GDAL's block cache in a worker, whatever the computer's memory
+GDAL_CACHE = 128 * 2 ** 20   # bytes of GDAL's block cache in a worker, whatever the computer's memory
 
 
 @contextlib.contextmanager
@@ -48,6 +54,10 @@ def _model(path):
     return load_model(path, threads=1)
 
 
+def _count(number, thing):
+    return f"{number} {thing}{'s' * (number != 1)}"
+
+
 def _peak_rss_mb():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
@@ -65,15 +75,22 @@ def _shade_task(plan, area, path):
             "worker": get_worker().address, "peak_rss_mb": _peak_rss_mb()}
 
 
+def default_block(height, width, workers):
+    """The default side of the blocks of a raster of height x width cells on `workers` workers."""
+    even = math.sqrt(height * width / (BLOCKS_PER_WORKER * workers)) // WINDOW * WINDOW
+    return int(min(LARGEST_BLOCK, max(SMALLEST_BLOCK, even)))
+
+
 class ClusterRun(contextlib.ExitStack):
-    """Runs a plan's tasks in blocks of `block_size` cells a side on the cluster that connect(workers,
-    scheduler) reaches, telling `report`. It connects at its first task, so that the checks of planning
-    come first, and lets go of the cluster at the end of its `with` block."""
+    """Runs a plan's tasks in blocks of `block_size` cells a side (None: default_block) on the cluster
+    that connect(workers, scheduler) reaches, telling `report`. It connects at its first task, so that
+    the checks of planning come first, and lets go of the cluster at the end of its `with` block."""
 
     def __init__(self, block_size, report, workers=None, scheduler=None):
         super().__init__()
         self.block_size, self.report, self.where = block_size, report, (workers, scheduler)
         self.run = uuid.uuid4().hex[:8]   # task names of this run, apart from other runs on the scheduler
+        self.empty = set()   # blocks that the scan found without data
 
     @functools.cached_property
     def client(self):
@@ -106,24 +123,35 @@ class ClusterRun(contextlib.ExitStack):
 
     def scan(self, source, band, height, width):
         """The plan's scan of the raster at `source`, block by block on the workers."""
-        self.report.info(f"Scanning the elevations on {self.workers()} workers.")
+        workers = self.workers()
+        self.block_size = self.block_size or default_block(height, width, workers)
+        self.report.info(f"Scanning the elevations on {_count(workers, 'worker')}.")
+        started = time.perf_counter()
         areas = [(source, band, area) for area in windows(height, width, self.block_size)]
-        parts = [result for _, result in self._gather("scan", _scan_task, areas, lambda args: args[2].size)]
-        return min(p[0] for p in parts), max(p[1] for p in parts), sum(p[2] for p in parts)
+        parts = {args[2]: result for args, result in self._gather("scan", _scan_task, areas, lambda a: a[2].size)}
+        self.empty = {area for area, (_, _, missing) in parts.items() if missing == area.size}
+        self.report.info(f"Scanned {height * width:,} cells in {time.perf_counter() - started:.1f} s.")
+        return (min(p[0] for p in parts.values()), max(p[1] for p in parts.values()),
+                sum(p[2] for p in parts.values()))
 
     def shade(self, plan, folder):
-        """Shade every block of the plan into GeoTIFFs in `folder`; returns [(area, file)] in grid order."""
-        areas = windows(plan.grid.height, plan.grid.width, self.block_size)
-        self.report.info(f"Shading {len(areas)} blocks of up to {self.block_size} x {self.block_size} cells on "
-                         f"{self.workers()} workers.")
+        """Shade the blocks of the plan into GeoTIFFs in `folder`; returns [(area, file)] in grid order.
+        A block without data is left out: its cells are nodata however they shade."""
+        blocks = windows(plan.grid.height, plan.grid.width, self.block_size)
+        areas = [area for area in blocks if area not in self.empty]
+        empty = len(blocks) - len(areas)
+        self.report.info(f"Shading {_count(len(areas), 'block')} of up to {self.block_size} x {self.block_size} "
+                         f"cells on {_count(self.workers(), 'worker')}"
+                         + (f" ({_count(empty, 'block')} without data left empty)." if empty else "."))
         tasks = [(plan, area, os.path.join(folder, f"block_{area.row}_{area.col}.tif")) for area in areas]
         started, tiles, peak = time.perf_counter(), 0, {}
-        for (_, area, _), result in self._gather("block", _shade_task, tasks, lambda args: args[1].size):
+        for _, result in self._gather("block", _shade_task, tasks, lambda args: args[1].size):
             if not peak:
                 self.report.info(f"The first block took {result['seconds']:.1f} s on a worker.")
             tiles += result["tiles"]
             peak[result["worker"]] = max(peak.get(result["worker"], 0), result["peak_rss_mb"])
-        self.report.info(f"Shaded {tiles} tiles in {len(areas)} blocks in {time.perf_counter() - started:.1f} s "
-                         f"({tiles - plan.tile_count} more than one process, at block edges); peak memory of "
-                         f"a worker {max(peak.values()):.0f} MB.")
+        self.report.info(f"Shaded {tiles} tiles ({tiles * plan.tiles.input_size ** 2:,} cells computed) in "
+                         f"{_count(len(areas), 'block')} in {time.perf_counter() - started:.1f} s (one process shades "
+                         f"{plan.tile_count}: each block shades the tiles at its edges too); peak memory of a worker "
+                         f"{max(peak.values()):.0f} MB.")
         return [(area, path) for _, area, path in tasks]

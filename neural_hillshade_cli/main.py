@@ -124,7 +124,8 @@ def parser():
                        "running Dask cluster (started with dask scheduler and dask worker)")
     cluster.add_argument("--block-size", type=_count(1), metavar="CELLS", help="cells per side of the blocks "
                          "that the workers shade one at a time; larger blocks waste less at their edges, smaller "
-                         "ones spread better over many workers (default: 8192)")
+                         "ones spread better over the workers (default: up to 16384, at least three blocks per "
+                         "worker)")
     return p
 
 
@@ -205,20 +206,23 @@ def shade(args, report):
     try:
         with gdal_exceptions():
             if args.workers or args.scheduler:
-                from .cluster import BLOCK, ClusterRun   # dask only where a cluster is asked for
-                with ClusterRun(args.block_size or BLOCK, report, args.workers, args.scheduler) as run:
+                from .cluster import ClusterRun   # dask only where a cluster is asked for
+                with ClusterRun(args.block_size, report, args.workers, args.scheduler) as run:
                     plan, _, _ = plan_shading(dem, output, model, _options(args), report, folder, scan=run.scan)
                     source = mosaic(plan, run.shade(plan, folder), os.path.join(folder, "blocks.vrt"))
             else:
                 plan, network, elevations = plan_shading(dem, output, model, _options(args), report, folder)
                 whole = Window(0, 0, plan.grid.height, plan.grid.width)
-                source, _ = write_shading(plan, network, elevations, plan.all_windows,
-                                          os.path.join(folder, "shading.tif"), whole, report)
+                source, tiles = write_shading(plan, network, elevations, plan.all_windows,
+                                              os.path.join(folder, "shading.tif"), whole, report)
+                report.info(f"Shaded {tiles} tiles in {time.perf_counter() - started:.1f} s.")
             report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews).")
+            writing = time.perf_counter()
             write_cog(source, output, os.path.join(folder, "cog.tif"), report.progress)
     finally:
         _remove(folder)
-    report.info(f"Done in {time.perf_counter() - started:.1f} s: wrote {output}.")
+    report.info(f"Done in {time.perf_counter() - started:.1f} s, the Cloud-Optimized GeoTIFF in "
+                f"{time.perf_counter() - writing:.1f} s: wrote {output}.")
 
 
 def _one_line(error):

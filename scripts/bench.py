@@ -4,13 +4,17 @@
 
 Builds a SIZE x SIZE DEM from real terrain (../shared/data/dems, resampled), shades it from
 qgis_process (start-up included) and from the core in each mode, runs gdaldem hillshade on it,
-and shades a LARGE x LARGE DEM (a VRT, read window by window) for memory. Each case runs in its
+and shades a LARGE x LARGE DEM (a VRT, read window by window) for memory. Then the command line
+on local Dask workers (one core each): SIZE x SIZE on 1 worker in one block (the throughput of a
+core), and LARGE x LARGE on 1 and 2 workers in the default blocks; their stages (scan, shading,
+COG), tiles and the peak RSS of a worker come from the command's own lines. Each case runs in its
 own process; its peak RSS comes from the kernel. Prints a table and writes out/bench.json.
 """
 import argparse
 import json
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -46,14 +50,17 @@ def bench_dem(size, vrt=False):
 
 
 def measure(command, env=None):
-    """(wall seconds, peak RSS in MB) of a command in its own process."""
+    """(wall seconds, peak RSS in MB, stdout) of a command in its own process (its largest process,
+    where it starts others)."""
     started = time.perf_counter()
-    process = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    _, status, usage = os.wait4(process.pid, 0)
-    seconds = time.perf_counter() - started
-    if os.waitstatus_to_exitcode(status):
-        raise RuntimeError(f"{command[:3]} failed: {process.stderr.read().decode()[-2000:]}")
-    return seconds, usage.ru_maxrss / 1024
+    with open(os.path.join(OUT, "stdout.txt"), "w+") as stdout:
+        process = subprocess.Popen(command, env=env, stdout=stdout, stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(process.pid, 0)
+        seconds = time.perf_counter() - started
+        if os.waitstatus_to_exitcode(status):
+            raise RuntimeError(f"{command[:3]} failed: {process.stderr.read().decode()[-2000:]}")
+        stdout.seek(0)
+        return seconds, usage.ru_maxrss / 1024, stdout.read()
 
 
 def core_case(dem, model, options):
@@ -64,6 +71,23 @@ def core_case(dem, model, options):
 def qgis_case(dem, model):
     return ["qgis_process.bin", "run", "neuralhillshade:shade", "--", f"INPUT={dem}", f"MODEL_FILE={model}",
             f"OUTPUT={os.path.join(OUT, 'qgis.tif')}"]
+
+
+# what the command line says of its stages, on local workers
+CLI_LINES = {"scan_s": r"Scanned [\d,]+ cells in ([\d.]+) s", "tiles": r"Shaded (\d+) tiles",
+             "computed_cells": r"\(([\d,]+) cells computed\)", "blocks": r"in (\d+) blocks? in",
+             "shade_s": r"blocks? in ([\d.]+) s", "worker_peak_rss_mb": r"peak memory of a worker (\d+) MB",
+             "cog_s": r"the Cloud-Optimized GeoTIFF in ([\d.]+) s"}
+
+
+def cli_case(dem, model, workers, block=None):
+    command = os.path.join(os.path.dirname(sys.executable), "neural-hillshade")
+    return [command, "--model-file", model, "--workers", str(workers), *(["--block-size", str(block)] if block else []),
+            dem, os.path.join(OUT, "cli.tif")]
+
+
+def cli_stages(stdout):
+    return {name: float(re.search(pattern, stdout).group(1).replace(",", "")) for name, pattern in CLI_LINES.items()}
 
 
 def gdaldem_case(dem):
@@ -104,9 +128,18 @@ def main():
         print(f"  {name}: {rows[-1]['seconds']:.2f} s", file=sys.stderr)
     if args.large:
         large = bench_dem(args.large, vrt=True)
-        seconds, rss = measure(core_case(large, model, {}))
+        seconds, rss, _ = measure(core_case(large, model, {}))
         rows.append({"mode": f"core, {args.large} x {args.large} VRT, default", "cells": args.large ** 2,
                      "seconds": seconds, "peak_rss_mb": rss, "runs": [seconds]})
+    cluster = [(f"cli, {args.size} x {args.size}, 1 local worker, one block", dem, args.size, 1, args.size)]
+    if args.large:
+        cluster += [(f"cli, {args.large} x {args.large} VRT, {workers} local worker{'s' * (workers > 1)}", large,
+                     args.large, workers, None) for workers in (1, 2)]
+    for name, source, size, workers, block in cluster:
+        seconds, rss, stdout = measure(cli_case(source, model, workers, block))
+        rows.append({"mode": name, "cells": size ** 2, "seconds": seconds, "peak_rss_mb": rss, "runs": [seconds],
+                     "workers": workers, **cli_stages(stdout)})
+        print(f"  {name}: {seconds:.2f} s", file=sys.stderr)
     gdaldem = rows[0]["seconds"] / rows[0]["cells"]
     print(f"\n{'mode':56s}{'cells':>12s}{'seconds':>9s}{'Mcells/s':>10s}{'peak RSS MB':>13s}{'x gdaldem':>11s}")
     for row in rows:
@@ -114,6 +147,13 @@ def main():
         row["ratio_to_gdaldem"] = row["seconds"] / row["cells"] / gdaldem
         print(f"{row['mode']:56s}{row['cells']:12,d}{row['seconds']:9.2f}{row['mcells_per_s']:10.2f}"
               f"{row['peak_rss_mb']:13.0f}{row['ratio_to_gdaldem']:11.1f}")
+    print(f"\n{'on local workers':56s}{'scan s':>8s}{'shade s':>9s}{'COG s':>7s}{'blocks':>7s}{'tiles':>7s}"
+          f"{'Mcomputed/s/core':>18s}{'worker RSS MB':>15s}")
+    for row in rows:
+        if "workers" in row:
+            rate = row["computed_cells"] / row["shade_s"] / row["workers"] / 1e6
+            print(f"{row['mode']:56s}{row['scan_s']:8.1f}{row['shade_s']:9.1f}{row['cog_s']:7.1f}{row['blocks']:7.0f}"
+                  f"{row['tiles']:7.0f}{rate:18.2f}{row['worker_peak_rss_mb']:15.0f}")
     machine = {"date": time.strftime("%Y-%m-%d"), "cpu": platform.processor() or platform.machine(),
                "cores": os.cpu_count(), "python": platform.python_version(), "model": os.path.basename(model),
                "repeat": args.repeat}

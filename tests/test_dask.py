@@ -84,19 +84,20 @@ def core(dem, folder, model=LAMBERT, **options):
     return path
 
 
-@pytest.mark.parametrize("options, block", [
-    ({}, 700),
-    ({"azimuth": 100.0, "cell_size": 25.0, "blend": 10}, 1024),
-    ({"tile_size": 256, "k_min": 0.1, "k_max": 0.5}, 333),
+@pytest.mark.parametrize("options, block, empty", [
+    ({}, 700, 0),
+    ({"azimuth": 100.0, "cell_size": 25.0, "blend": 10}, 1024, 0),
+    ({"tile_size": 256, "k_min": 0.1, "k_max": 0.5}, 333, 2),   # the two blocks at the bottom right: no data
 ], ids=["defaults-700", "turned-resampled-1024", "paper-tiles-333"])
-def test_a_cluster_gives_the_cores_shading(cluster, terrain, tmp_path, options, block):
+def test_a_cluster_gives_the_cores_shading(cluster, terrain, tmp_path, options, block, empty):
     reference = core(terrain, tmp_path, **options)
     flags = [f"--{name.replace('_', '-')}={value}" for name, value in options.items()]
     output = tmp_path / "out" / "shading.tif"
     output.parent.mkdir()
     done = cli("--model-file", LAMBERT, *flags, "--scheduler", cluster.address, "--block-size", block, terrain, output)
     assert done.returncode == 0, done.stderr
-    assert "Scanning the elevations on 2 workers" in done.stdout and "more than one process" in done.stdout
+    assert "Scanning the elevations on 2 workers" in done.stdout and "one process shades" in done.stdout
+    assert (f"({empty} blocks without data left empty)" in done.stdout) == bool(empty)
     assert_same_shading(output, reference)
     assert os.listdir(output.parent) == ["shading.tif"], "the blocks are gone"
 
@@ -109,7 +110,7 @@ def test_local_workers_with_the_shipped_network(terrain, tmp_path):
     output = tmp_path / "shading.tif"
     done = cli("--workers", "2", "--block-size", "512", piece, output)
     assert done.returncode == 0, done.stderr
-    assert "Shading 4 blocks of up to 512 x 512 cells on 2 workers" in done.stdout
+    assert "Shading 3 blocks of up to 512 x 512 cells on 2 workers (1 block without data left empty)" in done.stdout
     assert_same_shading(output, reference)
 
 
@@ -174,3 +175,11 @@ def test_the_result_does_not_depend_on_the_block_size(cluster, terrain, tmp_path
         shadings.append(gdal.Open(str(output)).ReadAsArray())
     np.testing.assert_array_equal(*shadings)
     assert_same_shading(tmp_path / "shading150.tif", core(piece, tmp_path, azimuth=200.0))
+
+
+def test_default_blocks_are_large_yet_keep_every_worker_busy():
+    from neural_hillshade_cli.cluster import default_block
+    assert default_block(20000, 20000, 2) == 8192   # 9 blocks for 2 workers
+    assert default_block(20000, 20000, 1) == 11264
+    assert default_block(400_000, 400_000, 100) == 16384   # the largest: few tiles shaded twice
+    assert default_block(600, 900, 2) == 8192   # the smallest: a small raster is one block
