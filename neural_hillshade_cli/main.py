@@ -137,16 +137,16 @@ class TerminalReport(Report):
         self.shown = None   # the fraction shown last, while a bar or a run of lines is under way
 
     def info(self, message):
-        self._end_bar()
+        self.end_bar()
         print(message, file=self.stream, flush=True)
 
     def warning(self, message):
-        self._end_bar()
+        self.end_bar()
         print(f"warning: {message}", file=sys.stderr, flush=True)
 
     def progress(self, fraction):
         if self.shown is not None and fraction < self.shown:   # a new stage starts from nothing
-            self._end_bar()
+            self.end_bar()
         if self.bar:
             filled = int(fraction * BAR)
             self.stream.write(f"\r[{'#' * filled}{'.' * (BAR - filled)}] {fraction:4.0%}")
@@ -155,7 +155,8 @@ class TerminalReport(Report):
             print(f"{int(fraction * 10) * 10}%", file=self.stream, flush=True)
         self.shown = fraction
 
-    def _end_bar(self):
+    def end_bar(self):
+        """End the line of a bar under way, so that what follows starts on a line of its own."""
         if self.bar and self.shown is not None:
             self.stream.write("\n")
         self.shown = None
@@ -233,22 +234,25 @@ def _one_line(error):
 
 
 def main(argv=None):
-    args = parser().parse_args(argv)
+    options = parser()
+    args = options.parse_args(argv)
     if args.block_size and not (args.workers or args.scheduler):
-        parser().error("--block-size splits the work over a cluster: give --workers or --scheduler too")
+        options.error("--block-size splits the work over a cluster: give --workers or --scheduler too")
     signal.signal(signal.SIGTERM, signal.default_int_handler)   # a stopped run cleans up as after Ctrl-C
+    report = TerminalReport()
     try:
-        shade(args, TerminalReport())
+        shade(args, report)
     except ShadingError as error:
-        print(f"{PROG}: error: {_one_line(error)}", file=sys.stderr)
-        return BAD_INPUT
+        status, message = BAD_INPUT, f"error: {_one_line(error)}"
     except KeyboardInterrupt:
-        print(f"\n{PROG}: cancelled: no output was written", file=sys.stderr)
-        return CANCELLED
+        status, message = CANCELLED, "cancelled: no output was written"
     except Exception as error:   # noqa: BLE001 (one clear line, never a traceback)
-        print(f"{PROG}: failed: {_one_line(error)}", file=sys.stderr)
-        return FAILED
-    return 0
+        status, message = FAILED, f"failed: {_one_line(error)}"
+    else:
+        return 0
+    report.end_bar()
+    print(f"{PROG}: {message}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":

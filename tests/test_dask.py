@@ -1,11 +1,15 @@
 """`neural-hillshade` on a real Dask cluster (`dask scheduler` and `dask worker` processes on 127.0.0.1):
 the same COG, cell for cell, as the core in one process, for any number of workers and any block size,
 also when a worker dies in the middle of the run."""
+import functools
+import http.server
+import io
 import os
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -183,3 +187,44 @@ def test_default_blocks_are_large_yet_keep_every_worker_busy():
     assert default_block(20000, 20000, 1) == 11264
     assert default_block(400_000, 400_000, 100) == 16384   # the largest: few tiles shaded twice
     assert default_block(600, 900, 2) == 8192   # the smallest: a small raster is one block
+
+
+class _RangeHandler(http.server.SimpleHTTPRequestHandler):
+    """Files with HTTP range requests, as GDAL's /vsicurl/ reads them (a window's bytes, not the file)."""
+
+    def send_head(self):
+        path = self.translate_path(self.path)
+        if not os.path.isfile(path) or "Range" not in self.headers:
+            return super().send_head()
+        size = os.path.getsize(path)
+        first, _, last = self.headers["Range"].removeprefix("bytes=").partition("-")
+        first, last = int(first), min(int(last or size - 1), size - 1)
+        with open(path, "rb") as file:
+            file.seek(first)
+            body = file.read(last - first + 1)
+        self.send_response(206)
+        self.send_header("Content-Range", f"bytes {first}-{last}/{size}")
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Accept-Ranges", "bytes")
+        self.end_headers()
+        return io.BytesIO(body)
+
+    def log_message(self, *args):
+        pass
+
+
+def test_a_dem_read_over_http(cluster, terrain, tmp_path):
+    """The workers read the DEM from a web server through GDAL's /vsicurl/ (range requests, as web servers
+    and object stores answer them)."""
+    served = tmp_path / "served"
+    served.mkdir()
+    gdal.Translate(str(served / "dem.tif"), terrain, srcWin=[0, 0, 1200, 700], creationOptions=["TILED=YES"])
+    handler = functools.partial(_RangeHandler, directory=str(served))
+    with http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler) as server:
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        url = f"/vsicurl/http://127.0.0.1:{server.server_address[1]}/dem.tif"
+        done = cli("--model-file", LAMBERT, "--scheduler", cluster.address, "--block-size", 400, url,
+                   tmp_path / "shading.tif")
+        server.shutdown()
+    assert done.returncode == 0, done.stderr
+    assert_same_shading(tmp_path / "shading.tif", core(str(served / "dem.tif"), tmp_path))
