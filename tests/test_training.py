@@ -142,8 +142,6 @@ def test_lambert_features_light_a_slope_facing_each_azimuth_fully():
 
 @pytest.mark.parametrize("coarse, broad", [(False, False), (True, False), (True, True)])
 def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the_crop(coarse, broad):
-    """At the start the network is its Lambert shading (with `broad`: blurred by the detail band's sigma 1)."""
-    from training.model import blur
     cfg = Config(coarse_unet=coarse, broad_unet=broad, channels=(4, 8, 8, 8, 8) if coarse else (4, 4, 8, 8, 8, 8))
     net = network(cfg, (0.0, 1000.0)).eval()
     dem = gdal.Open(os.path.join(SHARED, "data", "dems", "san_gabriel_mountains_30m.tif")).ReadAsArray()
@@ -153,8 +151,7 @@ def test_slope_shading_starts_as_its_lambert_shading_with_no_edge_effects_in_the
         out = Shader(net, 50)(z)
         p, q = torch.nn.functional.conv2d(torch.nn.functional.pad(z, (1, 1, 1, 1), mode="replicate"),
                                           net.gradient).split(1, 1)
-        lit = blur(lambert(p, q, 315), 1) if broad else lambert(p, q, 315)
-        expected = (lit + 0.07)[..., 50:-50, 50:-50].clamp(0, 1)
+        expected = (lambert(p, q, 315) + 0.07)[..., 50:-50, 50:-50].clamp(0, 1)
     assert out.shape == (1, 1, 156, 220) and expected.std() > 0.05
     assert torch.abs(out - expected).max() < 1e-5   # the mix's band-pass of a constant is 0 inside
 
@@ -268,7 +265,6 @@ def test_training_tiles_never_touch_the_validation_region_or_a_held_out_fold(hol
 @pytest.mark.parametrize("broad", [False, True])
 def test_a_broad_unet_draws_nothing_finer_than_the_detail_band_so_its_cells_never_show(broad):
     """With `broad_unet`, what the coarse U-Net adds is blurred to 80 m: no kinks of its 2 x 2 cells."""
-    from training.model import blur
     net = network(Config(broad_unet=broad), (0.0, 1000.0)).eval()
     torch.manual_seed(0)
     torch.nn.init.normal_(net.unet.head.weight, std=3.0)   # a U-Net that draws something
@@ -277,6 +273,6 @@ def test_a_broad_unet_draws_nothing_finer_than_the_detail_band_so_its_cells_neve
                                              float(dem.max()))[None, None])
     with torch.no_grad():
         mix = net.mix(net.slopes_and_lights(z)[1])
-        drawn = (net(z) - (blur(mix, 1) if broad else mix))[0, 0, 50:-50, 50:-50]   # beyond the light mix
+        drawn = (net(z) - mix)[0, 0, 50:-50, 50:-50]   # beyond the light mix
     kinks = (drawn[2:] - 2 * drawn[1:-1] + drawn[:-2]).abs().max() / drawn.abs().max()
-    assert (kinks < 0.02) if broad else (kinks > 0.06)   # measured: 0.006 and 0.13
+    assert (kinks < 0.02) if broad else (kinks > 0.06)   # measured: 0.006 and 0.30

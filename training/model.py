@@ -126,8 +126,9 @@ class SlopeShading(nn.Module):
     With `detail_mix`, the detail band of that shading (`bandpass`, 10 - 80 m on 10 m cells) is
     taken instead from a learnt linear mix of the fixed Lambert shadings: the U-Net draws the broad
     forms and the light on each slope, the mix the gullies and crests. With `broad` as well, the
-    U-Net's shading is blurred to the band's upper sigma (80 m) and the mix's band alone adds every
-    detail: what the coarse U-Net draws on its 2 x 2 cells can no longer show as steps. With 6 km2 to learn from,
+    output is the mix plus the U-Net's shading minus the mix blurred to the band's upper sigma
+    (80 m): everything finer than 80 m, crisp to the cell, comes from the mix, and what the coarse
+    U-Net draws on its 2 x 2 cells can no longer show as steps. With 6 km2 to learn from,
     the U-Net's own detail does not carry over to new terrain (r_detail 0.39 on the validation
     strip), while a mix fitted on the training region does (0.52).
 
@@ -182,8 +183,8 @@ class SlopeShading(nn.Module):
         if self.mix is None:
             return shading
         if self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
-            mix = self.mix(lights)   # blur8(shading) + bandpass(mix), in two blurs as the default's
-            return blur(mix, min(DETAIL_SIGMAS)) + blur(shading - mix, max(DETAIL_SIGMAS))
+            mix = self.mix(lights)
+            return mix + blur(shading - mix, max(DETAIL_SIGMAS))
         return shading + bandpass(self.mix(lights) - shading)
 
 
