@@ -75,7 +75,7 @@ def main(argv):
     figure, axes = plt.subplots(1, 2, figsize=(12, 6.5))
     show(axes[0], output, f"Neural hillshade: {metadata.get('NEURAL_HILLSHADE_MODEL')}, "
                           f"light {metadata.get('NEURAL_HILLSHADE_AZIMUTH')} deg, "
-                          f"k {metadata.get('NEURAL_HILLSHADE_K_RANGE').replace(' ', '-')}")
+                          "K " + " - ".join(f"{float(k):.2g}" for k in metadata["NEURAL_HILLSHADE_K_RANGE"].split()))
     show(axes[1], hillshade, "gdaldem hillshade (315 deg, 45 deg)")
     figure.suptitle(name, fontsize=12)
     figure.text(0.5, 0.01, f"Model: {metadata.get('TIFFTAG_COPYRIGHT')}", ha="center", fontsize=8)
