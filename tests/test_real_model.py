@@ -62,3 +62,20 @@ def test_network_lights_from_the_azimuth(tmp_path):
                         str(tmp_path / "h.tif")], check=True)
         correlation[azimuth] = np.corrcoef(neural, read(tmp_path / "h.tif")[0].ravel())[0, 1]
     assert correlation[135] > 0.6 and correlation[315] < -0.3, correlation
+
+
+def test_the_25_m_network_is_a_second_model_for_smaller_scales(tmp_path):
+    """Trained on the same relief at 25 m cells; the Toolbox lists it by name, the log names its cells."""
+    from relief_shading_plugin.core import Report, load_model
+    model = shipped_models().get("neural_swisstopo_smr100_25m")
+    assert model is not None and load_model(model).info.cell_size_m == 25
+    lines = []
+
+    class Log(Report):
+        def info(self, message):
+            lines.append(message)
+
+    dem = os.path.join(DEMS, "mount_st_helens_volcano_30m.tif")
+    shade_dem(dem, str(tmp_path / "out.tif"), model, report=Log())
+    shading = read(tmp_path / "out.tif")[0]
+    assert shading.max() > shading.min() + 100 and any("on 25 m cells" in line for line in lines)

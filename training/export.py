@@ -28,7 +28,8 @@ def architecture(cfg):
     if not cfg.slope_features:
         return "U-Net (Jenny et al. 2020)"
     return ("U-Net" + (" on 2 x 2 cells" if cfg.coarse_unet else "") + " with fixed slope features correcting a "
-            "Lambert shading" + ("; detail from a learnt mix of Lambert shadings" if cfg.detail_mix else ""))
+            "Lambert shading" + ("; detail from a learnt mix of Lambert shadings" if cfg.detail_mix else "")
+            + ("; the U-Net adds nothing finer than 80 m" if cfg.detail_mix and cfg.broad_unet else ""))
 
 
 def export(checkpoint_path, onnx_path, weights="ema_model"):
