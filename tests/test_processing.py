@@ -43,7 +43,7 @@ def test_algorithm_is_registered_with_help(provider):
     assert algorithm.displayName() == "Neural hillshade" and provider.name() == "Neural Hillshade"
     assert [p.name() for p in algorithm.parameterDefinitions()] == NAMES
     assert "analytic_lambert" in algorithm.parameterDefinition("MODEL").options()
-    assert "at 0.2" in algorithm.shortHelpString() and "Coarser cells" in algorithm.shortHelpString()
+    assert "chosen from the terrain" in algorithm.shortHelpString() and "Coarser cells" in algorithm.shortHelpString()
     for parameter in algorithm.parameterDefinitions():   # the tooltip of each label explains it
         assert len(parameter.help()) > 20 and parameter.help() in algorithm.shortHelpString()
 
