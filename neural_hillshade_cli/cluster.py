@@ -24,10 +24,10 @@ from relief_shading_plugin.core.raster_io import gdal_exceptions, open_elevation
 from relief_shading_plugin.core.shade import WINDOW, scan_area, shade_area
 from relief_shading_plugin.core.windows import windows
 
-# Output cells per side of a block, by default: a tile at a block's edge is shaded by both blocks, about
-# (1 + 1128 / side)^2 times the tiles of one process (x1.3 at 8192, x1.14 at 16384), so blocks are large:
-# at least SMALLEST_BLOCK, and up to LARGEST_BLOCK as long as each worker gets BLOCKS_PER_WORKER blocks
-# (all stay busy to the end); in whole windows of the core.
+# Output cells per side of a block, by default. A tile at a block's edge is shaded by both blocks: on a
+# large raster the network does x1.28 the work of one process at 8192-cell blocks, x1.12 at 16384 (with
+# 1280-cell tiles). So blocks are large, at least SMALLEST_BLOCK, and up to LARGEST_BLOCK as long as each
+# worker gets BLOCKS_PER_WORKER blocks (all stay busy to the end); in whole windows of the core.
 SMALLEST_BLOCK, LARGEST_BLOCK = 8192, 16384
 BLOCKS_PER_WORKER = 3
 RETRIES = 2          # a task that fails (e.g. a network read) runs again, on any worker
