@@ -82,8 +82,9 @@ def parser():
                          "(default: 1)")
     which = shading.add_mutually_exclusive_group()
     which.add_argument("--model", choices=list(models), default=DEFAULT_MODEL if DEFAULT_MODEL in models else None,
-                       metavar="NAME", help=f"a shipped model: {DEFAULT_MODEL} learnt from swisstopo's 1:100,000 "
-                       "relief (default); analytic_lambert is a plain Lambert shading, not a network")
+                       metavar="NAME", help=f"a shipped model: {', '.join(models)}. The default, {DEFAULT_MODEL}, "
+                       "learnt from swisstopo's hand-drawn 1:100,000 relief; analytic_lambert is a plain Lambert "
+                       "shading, not a network")
     which.add_argument("--model-file", metavar="FILE.onnx", help="a model of your own instead, e.g. one trained "
                        "with make train on your own manual relief")
     shading.add_argument("--azimuth", type=lambda text: _number(text, 0, 360), metavar="DEGREES",
