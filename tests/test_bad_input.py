@@ -10,6 +10,7 @@ from onnx import TensorProto, helper
 
 from onnx_graphs import METADATA, identity_crop, save
 from rasters import dem, read, write_dem
+from recorder import Recorder
 from relief_shading_plugin.core import Cancelled, Report, ShadeOptions, ShadingError, load_model, shade_dem
 
 LAMBERT = "models/analytic_lambert.onnx"
@@ -209,30 +210,19 @@ def test_cell_size_far_finer_than_the_dem_is_refused(san_gabriel, out_dir):
     shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(cell_size=7.5))   # the limit runs
 
 
-class Messages(Report):
-    def __init__(self):
-        self.infos, self.warnings = [], []
-
-    def info(self, message):
-        self.infos.append(message)
-
-    def warning(self, message):
-        self.warnings.append(message)
-
-
 def test_a_raster_too_small_to_shade_meaningfully_is_named(san_gabriel, tmp_path, out_dir):
     from rasters import crop_dem
-    report = Messages()
+    report = Recorder()
     shade_dem(crop_dem(san_gabriel, tmp_path / "tiny.tif", 500, 300, 7, 5), str(out_dir / "out.tif"), LAMBERT,
               report=report)
     assert any("only 7 x 5 cells: too small" in w for w in report.warnings)
-    report = Messages()
+    report = Recorder()
     shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, report=report)
     assert not any("too small" in w for w in report.warnings)
 
 
 def test_the_log_states_the_work_up_front_and_its_time_after_the_first_tile(san_gabriel, out_dir):
-    report = Messages()
+    report = Recorder()
     shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(tile_size=256), report)
     plan = next(i for i, line in enumerate(report.infos) if line.startswith("Shading 769,671 cells:"))
     estimate = next(i for i, line in enumerate(report.infos) if line.startswith("The first tile took"))

@@ -6,19 +6,9 @@ import pytest
 from osgeo import gdal
 
 from rasters import dem, read
-from relief_shading_plugin.core import Report, ShadeOptions, shade_dem
+from recorder import Recorder
+from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.grid import ground_cells
-
-
-class Recorder(Report):
-    def __init__(self):
-        self.infos, self.warnings = [], []
-
-    def info(self, message):
-        self.infos.append(message)
-
-    def warning(self, message):
-        self.warnings.append(message)
 
 
 def shade(source, tmp_path, **options):

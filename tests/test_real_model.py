@@ -8,6 +8,7 @@ import pytest
 from skimage.metrics import structural_similarity
 
 from rasters import DEMS, read
+from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models
 from relief_shading_plugin.core.shade import SAMPLING_MARGIN
@@ -66,16 +67,11 @@ def test_network_lights_from_the_azimuth(tmp_path):
 
 def test_the_25_m_network_is_a_second_model_for_smaller_scales(tmp_path):
     """Trained on the same relief at 25 m cells; the Toolbox lists it by name, the log names its cells."""
-    from relief_shading_plugin.core import Report, load_model
+    from relief_shading_plugin.core import load_model
     model = shipped_models().get("neural_swisstopo_smr100_25m")
     assert model is not None and load_model(model).info.cell_size_m == 25
-    lines = []
-
-    class Log(Report):
-        def info(self, message):
-            lines.append(message)
-
     dem = os.path.join(DEMS, "mount_st_helens_volcano_30m.tif")
-    shade_dem(dem, str(tmp_path / "out.tif"), model, report=Log())
+    log = Recorder()
+    shade_dem(dem, str(tmp_path / "out.tif"), model, report=log)
     shading = read(tmp_path / "out.tif")[0]
-    assert shading.max() > shading.min() + 100 and any("on 25 m cells" in line for line in lines)
+    assert shading.max() > shading.min() + 100 and any("on 25 m cells" in line for line in log.infos)

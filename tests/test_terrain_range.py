@@ -1,24 +1,16 @@
 """The automatic relative elevation range: slopes as the network learnt them, lowlands soft, sheets that match."""
-import subprocess
-
 import numpy as np
 import pytest
 from osgeo import gdal
 
+from quality import gdaldem_std
 from rasters import crop_dem, dem, read
-from relief_shading_plugin.core import Report, ShadeOptions, shade_dem
+from recorder import Recorder
+from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import load_model, shipped_models
 from relief_shading_plugin.core.normalise import automatic_k_range, normalise_elevation
 
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
-
-
-class Log(Report):
-    def __init__(self):
-        self.lines = []
-
-    def info(self, message):
-        self.lines.append(message)
 
 
 def test_the_training_terrain_gets_the_training_range():
@@ -57,25 +49,16 @@ def test_the_shipped_network_names_its_training_relief():
     assert load_model(NETWORK).info.training_relief_m > 1000
 
 
-def gdaldem_std(source, tmp_path):
-    geographic = gdal.Open(source).GetSpatialRef().IsGeographic()
-    out = str(tmp_path / "hillshade.tif")
-    subprocess.run(["gdaldem", "hillshade", "-q", "-compute_edges", *(["-s", "111120"] if geographic else []),
-                    source, out], check=True)
-    values = read(out)[0]
-    return values[values > 0].std()
-
-
 @pytest.mark.parametrize("name, low, high", [("dallas_flat_lowland_3arcsec", 0.3, 5.0),
                                              ("san_gabriel_mountains_30m", 0.7, 3.0)])
 def test_lowlands_shade_softly_and_mountains_keep_their_contrast(tmp_path, name, low, high):
     """Defaults: contrast near a plain hillshade's, where K 0-1 gave the Dallas lowland 14 times its std."""
-    source, output, log = dem(name), str(tmp_path / "shading.tif"), Log()
+    source, output, log = dem(name), str(tmp_path / "shading.tif"), Recorder()
     result = shade_dem(source, output, NETWORK, report=log)
     values = read(output)[0]
     ratio = values[values > 0].std() / gdaldem_std(source, tmp_path)
     assert low <= ratio <= high
-    chosen = [line for line in log.lines if line.startswith("Relative elevation range K")]
+    chosen = [line for line in log.infos if line.startswith("Relative elevation range K")]
     assert chosen and "chosen from the terrain" in chosen[0] and "exaggerated" in chosen[0]
     assert result.k_range[1] - result.k_range[0] < (0.05 if name.startswith("dallas") else 1.0)
 

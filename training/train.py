@@ -175,25 +175,29 @@ def box_wkt(box):
     return f"POLYGON(({xmin} {ymin},{xmax} {ymin},{xmax} {ymax},{xmin} {ymax},{xmin} {ymin}))"
 
 
+def narrowest(geometry):
+    """The shorter side, in CRS units, of a region's bounding box (0 for an empty region)."""
+    if geometry.IsEmpty():
+        return 0.0
+    xmin, xmax, ymin, ymax = geometry.GetEnvelope()
+    return min(xmax - xmin, ymax - ymin)
+
+
 def training_pairs(cfg):
     """(pair, flat_weight) per source and the validators: the yardstick strip of cfg.dem, or with
     `holdout`, the held-out fold of every source that covers it (its tiles then never enter training)."""
-    geometry_of = lambda region: region_geometry(region if isinstance(region, str) else tuple(region))
     fold = None if cfg.holdout is None else region_geometry(fold_region(cfg, cfg.holdout))
     pairs, validation = [], {}
     for source in cfg.sources:
-        train_region = geometry_of(source["train_region"])
-        held_out = cfg.validation_region if fold is None and source["dem"] == cfg.dem else None
-        if fold is not None:
-            held_out = train_region.Intersection(fold)
-            train_region = train_region.Difference(fold)
-            xmin, xmax, ymin, ymax = held_out.GetEnvelope() if not held_out.IsEmpty() else (0, 0, 0, 0)
-            if min(xmax - xmin, ymax - ymin) < 32 * cfg.cell_size:
+        train_region = region_geometry(source["train_region"])
+        if fold is None:
+            held_out = region_geometry(cfg.validation_region) if source["dem"] == cfg.dem else None
+        else:
+            held_out, train_region = train_region.Intersection(fold), train_region.Difference(fold)
+            if narrowest(held_out) < 32 * cfg.cell_size:
                 held_out = None
-        if hasattr(held_out, "ExportToWkt"):
-            held_out = held_out.ExportToWkt()
-        xmin, xmax, ymin, ymax = train_region.GetEnvelope()
-        if min(xmax - xmin, ymax - ymin) >= cfg.input_size * cfg.cell_size:
+        held_out = held_out.ExportToWkt() if held_out is not None else None
+        if narrowest(train_region) >= cfg.input_size * cfg.cell_size:
             pair = prepare(source["dem"], cfg.relief, cfg.cell_size, train_region.ExportToWkt(), held_out,
                            cfg.input_size)
             pairs.append((pair, source.get("flat_weight", 1.0)))
