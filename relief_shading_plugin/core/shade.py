@@ -73,6 +73,17 @@ class ShadeOptions:
     tile_size: Optional[int] = None      # input cells; default: the fastest of LARGE_TILES where the model allows
     precision: str = "auto"              # "auto": the int8 model where the CPU runs it faster
     window: int = WINDOW
+    # the cartographer's controls (see tone and water); None leaves the network's shading as it is
+    aerial_perspective: Optional[float] = None   # -1 to 1: contrast rising (> 0) or falling with elevation
+    contrast: Optional[float] = None     # factor around the tone of flat land; 1 unchanged
+    brightness: Optional[float] = None   # -1 to 1: a curve that keeps black and white
+    flat_detail: Optional[float] = None  # 0 to 1: analytic detail blended into gentle slopes
+    water: Optional[str] = None          # polygons of lakes and sea: any vector OGR reads, any CRS
+    water_layer: Optional[str] = None    # its layer (default: the first)
+    water_nodata: bool = False           # water comes out as nodata instead of one even tone
+    extent: Optional[tuple] = None       # (x_min, y_min, x_max, y_max) in the DEM's CRS: shade only that
+    map_scale: Optional[float] = None    # denominator: sets the cell size where cell_size is None
+    device: str = "auto"                 # "auto", "cpu" or "gpu": where onnxruntime runs the network
 
 
 @dataclass
