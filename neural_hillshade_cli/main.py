@@ -32,6 +32,8 @@ examples:
   neural-hillshade dem.tif shading.tif
   neural-hillshade --azimuth 135 --cell-size 50 dem.tif shading.tif
   neural-hillshade --k-min 0 --k-max 0.2 lowland.tif soft.tif
+  neural-hillshade --map-scale 250000 --aerial-perspective 0.4 --water lakes.gpkg alps.tif shading.tif
+  neural-hillshade --extent 2600000 1190000 2610000 1200000 --contrast 1.3 dem.vrt preview.tif
   neural-hillshade --workers 8 big_dem.vrt shading.tif
   neural-hillshade --scheduler tcp://10.0.0.1:8786 /vsicurl/https://example.org/dem.tif /shared/shading.tif
 
@@ -40,7 +42,11 @@ finish leaves no OUTPUT."""
 
 # the core names the options as the Processing algorithm does; its messages name them as here
 OPTION_NAMES = {"K_MIN": "--k-min", "K_MAX": "--k-max", "Z_MIN": "--z-min", "Z_MAX": "--z-max",
-                "CELL_SIZE": "--cell-size", "BLEND": "--blend"}
+                "CELL_SIZE": "--cell-size", "BLEND": "--blend", "AERIAL_PERSPECTIVE": "--aerial-perspective",
+                "CONTRAST": "--contrast", "BRIGHTNESS": "--brightness", "FLAT_DETAIL": "--flat-detail",
+                "WATER_LAYER": "--water-layer", "WATER_NODATA": "--water-nodata", "WATER": "--water",
+                "EXTENT": "--extent", "MAP_SCALE": "--map-scale", "DEVICE": "--device"}
+DEVICES = ("auto", "cpu", "gpu")
 
 
 def _number(text, low=None, high=None, whole=False):
@@ -56,6 +62,10 @@ def _number(text, low=None, high=None, whole=False):
 
 def _count(low):
     return lambda text: _number(text, low, whole=True)
+
+
+def _between(low, high):
+    return lambda text: _number(text, low, high)
 
 
 def _address(text):
@@ -81,20 +91,20 @@ def parser():
     shading.add_argument("--band", type=_count(1), default=1, metavar="N", help="the band that holds the elevations "
                          "(default: 1)")
     which = shading.add_mutually_exclusive_group()
-    which.add_argument("--model", choices=list(models), default=DEFAULT_MODEL if DEFAULT_MODEL in models else None,
-                       metavar="NAME", help=f"a shipped model: {', '.join(models)}. The default, {DEFAULT_MODEL}, "
-                       "learnt from swisstopo's hand-drawn 1:100,000 relief; analytic_lambert is a plain Lambert "
-                       "shading, not a network")
+    which.add_argument("--model", choices=list(models), metavar="NAME", help=f"a shipped model: "
+                       f"{', '.join(models)}. The default, {DEFAULT_MODEL}, learnt from swisstopo's hand-drawn "
+                       "1:100,000 relief (with --map-scale: the network trained on the cells nearest that "
+                       "scale's); analytic_lambert is a plain Lambert shading, not a network")
     which.add_argument("--model-file", metavar="FILE.onnx", help="a model of your own instead, e.g. one trained "
                        "with make train on your own manual relief")
-    shading.add_argument("--azimuth", type=lambda text: _number(text, 0, 360), metavar="DEGREES",
+    shading.add_argument("--azimuth", type=_between(0, 360), metavar="DEGREES",
                          help="where the light comes from, clockwise from north (default: the light the model was "
                          "trained with, 315, the upper left of the map)")
-    shading.add_argument("--k-min", type=lambda text: _number(text, 0, 1), metavar="K", help="where the lowest "
+    shading.add_argument("--k-min", type=_between(0, 1), metavar="K", help="where the lowest "
                          "point lies on the network's scale of relative elevation, 0 to 1: the network gives high "
                          "terrain more contrast. Default: chosen from the terrain, so that slopes look as steep "
                          "as they are, lowlands soft and mountains craggy; alone, it starts the chosen range there")
-    shading.add_argument("--k-max", type=lambda text: _number(text, 0, 1), metavar="K", help="where the highest "
+    shading.add_argument("--k-max", type=_between(0, 1), metavar="K", help="where the highest "
                          "point lies on that scale; --k-min 0 --k-max 0.2 shade rounded lowland with gentle "
                          "transitions (default: chosen from the terrain)")
     shading.add_argument("--z-min", type=_number, metavar="METRES", help="the elevation mapped to --k-min "
@@ -104,7 +114,38 @@ def parser():
                          "(default: the DEM's highest)")
     shading.add_argument("--cell-size", type=_number, metavar="METRES", help="resample the DEM to cells of this "
                          "size first: coarser cells generalise as for a smaller map scale (e.g. 50 m for "
-                         "1:250,000); at most 4 times finer than the DEM's (default: the DEM's own cells)")
+                         "1:250,000); at most 4 times finer than the DEM's (default: the DEM's own cells, or "
+                         "those of --map-scale)")
+    shading.add_argument("--map-scale", type=_between(1, None), metavar="DENOMINATOR", help="the scale "
+                         "of your map, e.g. 250000 for 1:250,000: shades on cells that generalise the terrain as "
+                         "a map of that scale does (unless --cell-size), with the shipped network trained "
+                         "nearest to it (unless --model or --model-file)")
+    shading.add_argument("--extent", type=_number, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
+                         help="shade only the cells of this rectangle, in the coordinates of the DEM's CRS (its "
+                         "units: metres, degrees, ...): a quick preview of a large DEM whose cells are exactly "
+                         "those of the whole shading there; OUTPUT covers just that rectangle")
+    tone = p.add_argument_group("tone", "  Adjust the network's shading to your map; each leaves it as it is by "
+                                "default.")
+    tone.add_argument("--aerial-perspective", type=_between(-1, 1), metavar="AMOUNT", help="-1 to 1: contrast that "
+                      "rises with elevation, crisp peaks above hazy valleys as in Swiss relief (e.g. 0.5); below "
+                      "0 the reverse, soft summits above crisp lowlands (default: 0, none)")
+    tone.add_argument("--contrast", type=_between(0.1, 10), metavar="FACTOR", help="0.1 to 10: spread the tones "
+                      "away from the grey of flat land, which stays as it is: 1.5 gives bolder slopes, 0.7 a "
+                      "quieter relief under a busy map (default: 1, unchanged)")
+    tone.add_argument("--brightness", type=_between(-1, 1), metavar="AMOUNT", help="-1 to 1: lighter (above 0) or "
+                      "darker middle tones, along a curve that keeps the darkest shadows black and white white "
+                      "(default: 0, unchanged)")
+    tone.add_argument("--flat-detail", type=_between(0, 1), metavar="AMOUNT", help="0 to 1: how much analytic "
+                      "detail to bring into gentle slopes and plains, where the network generalises most "
+                      "(terraces, dykes, low hills); 1 the most (default: 0, none)")
+    water = p.add_argument_group("water")
+    water.add_argument("--water", metavar="FILE", help="lakes and sea as polygons, in any vector file GDAL reads "
+                       "(GeoPackage, shapefile, GeoJSON, ...) and any CRS: water shades as one even tone, without "
+                       "the ripples of the DEM's water surface, and shores stay clean")
+    water.add_argument("--water-layer", metavar="NAME", help="the layer of --water that holds the polygons "
+                       "(default: its first)")
+    water.add_argument("--water-nodata", action="store_true", help="leave water as no data (0, transparent) "
+                       "instead of an even tone, for a map that colours its water itself")
     advanced = p.add_argument_group("advanced")
     advanced.add_argument("--blend", type=_count(0), default=ShadeOptions.blend, metavar="CELLS",
                           help="width of the seams where neighbouring tiles cross-fade (default: "
@@ -115,6 +156,9 @@ def parser():
     advanced.add_argument("--precision", choices=PRECISIONS, default="auto", help="auto runs a model's int8 "
                           "version where there is one and the processor is fast at it; float always the full "
                           "model (default: auto)")
+    advanced.add_argument("--device", choices=DEVICES, default="auto", help="where the network runs: auto on a "
+                          "GPU where onnxruntime-gpu finds one (CUDA), else on the processor; gpu insists on the "
+                          "GPU and stops when there is none; cpu always on the processor (default: auto)")
     cluster = p.add_argument_group("beyond one machine", "  The DEM, the model and the folder of OUTPUT must be at the "
                                    "same paths on every worker\n  (a shared file system; the DEM may also be a GDAL "
                                    "network path).\n  The result is the same, cell for cell, as in one process.")
@@ -166,7 +210,31 @@ class TerminalReport(Report):
 def _options(args):
     return ShadeOptions(band=args.band, azimuth=args.azimuth, k_min=args.k_min, k_max=args.k_max, z_min=args.z_min,
                         z_max=args.z_max, cell_size=args.cell_size, blend=args.blend, tile_size=args.tile_size,
-                        precision=args.precision)
+                        precision=args.precision, aerial_perspective=args.aerial_perspective,
+                        contrast=args.contrast, brightness=args.brightness, flat_detail=args.flat_detail,
+                        water=_path(args.water), water_layer=args.water_layer, water_nodata=args.water_nodata,
+                        extent=tuple(args.extent) if args.extent else None, map_scale=args.map_scale,
+                        device=args.device)
+
+
+def _path(name):
+    """A path as every worker reads it: absolute where it is a file here, else as given (/vsicurl/...)."""
+    return os.path.abspath(name) if name and os.path.exists(name) else name
+
+
+def _model(args):
+    """The model file: --model-file, --model, the shipped network for --map-scale, or the default."""
+    if args.model_file:
+        return os.path.abspath(args.model_file)
+    models = shipped_models()
+    if args.model:
+        return models[args.model]
+    if args.map_scale and models:
+        from relief_shading_plugin.core.model import model_for_map_scale
+        return model_for_map_scale(models, args.map_scale)
+    if DEFAULT_MODEL not in models:
+        raise ShadingError("No model is installed in the models folder; give --model-file.")
+    return models[DEFAULT_MODEL]
 
 
 def _run_folder(output):
@@ -200,10 +268,7 @@ def shade(args, report):
     """Plan, shade in this process or on the cluster, write the COG to OUTPUT; the run's folder goes away."""
     started = time.perf_counter()
     output = os.path.abspath(args.output)
-    dem = os.path.abspath(args.dem) if os.path.exists(args.dem) else args.dem   # the same path on every worker
-    model = os.path.abspath(args.model_file) if args.model_file else shipped_models().get(args.model)
-    if model is None:
-        raise ShadingError("No model is installed in the models folder; give --model-file.")
+    dem, model = _path(args.dem), _model(args)   # the same paths on every worker
     folder = _run_folder(output)
     try:
         with gdal_exceptions():
@@ -239,6 +304,8 @@ def main(argv=None):
     args = options.parse_args(argv)
     if args.block_size and not (args.workers or args.scheduler):
         options.error("--block-size splits the work over a cluster: give --workers or --scheduler too")
+    if (args.water_layer or args.water_nodata) and not args.water:
+        options.error("--water-layer and --water-nodata tell how to read and shade --water: give --water too")
     signal.signal(signal.SIGTERM, signal.default_int_handler)   # a stopped run cleans up as after Ctrl-C
     report = TerminalReport()
     try:
