@@ -12,14 +12,13 @@ convolution forces layout changes (the paper's is `upsampling="transposed"`).
 `SlopeShading` (the default, a deviation): the U-Net also sees fixed slope features of its
 input and learns a correction to a Lambert shading, instead of learning slopes from scratch.
 """
-import math
 
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from relief_shading_plugin.core.slope import HORN_EAST, HORN_NORTH
+from relief_shading_plugin.core.slope import HORN_EAST, HORN_NORTH, lambert
 
 LEVELS = 5   # pooling steps: input sides must be multiples of 2**5 = 32
 
@@ -107,14 +106,6 @@ def bandpass(image, same=True):
     fine, broad = (blur(image, sigma, same) for sigma in DETAIL_SIGMAS)
     trim = (fine.shape[-1] - broad.shape[-1]) // 2
     return fine - broad if same else fine[..., trim:-trim, trim:-trim] - broad
-
-
-def lambert(p, q, azimuth, altitude=45.0):
-    """n . l for the surface normal (-p, -q, 1) (p east, q north gradients) and a light from
-    `azimuth` degrees clockwise from north."""
-    a, h = math.radians(azimuth), math.radians(altitude)
-    lx, ly, lz = math.sin(a) * math.cos(h), math.cos(a) * math.cos(h), math.sin(h)
-    return (-lx * p - ly * q + lz) / torch.sqrt(1 + p * p + q * q)
 
 
 class SlopeShading(nn.Module):

@@ -5,6 +5,7 @@ float32 output N x 1 x h x w, the central crop of the input tile, with shading i
 `metadata_props` describe the model (see REQUIRED_METADATA); an optional `z_range` (the training
 elevations mapped to k 0-1, "min max" in metres) lets the core choose the k range for each DEM.
 """
+import math
 import os
 import platform
 from dataclasses import dataclass
@@ -42,10 +43,39 @@ def session_options(onnxruntime, threads=None):
     return options
 
 
-def execution_providers(onnxruntime):
-    """CUDA where onnxruntime-gpu finds a GPU, else the CPU."""
-    available = onnxruntime.get_available_providers()
-    return [p for p in ("CUDAExecutionProvider", "CPUExecutionProvider") if p in available]
+DEVICES = ("auto", "cpu", "gpu")
+# onnxruntime's GPU providers, preferred in this order: NVIDIA (onnxruntime-gpu), DirectX 12 on Windows
+# (onnxruntime-directml), Apple's Core ML (in onnxruntime's macOS build)
+GPU_PROVIDERS = {"CUDAExecutionProvider": "an NVIDIA GPU (CUDA)", "DmlExecutionProvider": "a DirectX 12 GPU "
+                 "(DirectML)", "CoreMLExecutionProvider": "the Apple GPU and Neural Engine (Core ML)"}
+CPU_PROVIDER = "CPUExecutionProvider"
+
+
+def gpu_package_hint(system=None):
+    """Which onnxruntime package brings a GPU on this operating system."""
+    system = system or platform.system()
+    if system == "Darwin":
+        return ("onnxruntime's own macOS build brings Core ML: install the onnxruntime package from PyPI "
+                "(pip install onnxruntime) in QGIS's Python, on macOS 11 or later")
+    if system == "Windows":
+        return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) or onnxruntime-directml (any "
+                "DirectX 12 GPU) in place of onnxruntime in QGIS's Python")
+    return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) in place of onnxruntime in QGIS's "
+            "Python")
+
+
+def execution_providers(available, device="auto"):
+    """The providers to ask onnxruntime for, given those it offers (get_available_providers()):
+    "cpu" the CPU only; "gpu" the first GPU it offers, else an error naming the package that brings one;
+    "auto" that GPU where there is one, else the CPU. The CPU always comes last, for what a GPU lacks."""
+    if device not in DEVICES:
+        raise ShadingError(f"DEVICE must be one of {', '.join(DEVICES)}, not {device!r}.")
+    gpus = [provider for provider in GPU_PROVIDERS if provider in available]
+    if device == "gpu" and not gpus:
+        raise ShadingError("DEVICE is gpu, but this onnxruntime offers no GPU (only "
+                           f"{', '.join(available)}). To shade on a GPU, {gpu_package_hint()}; or choose "
+                           "DEVICE auto or cpu.")
+    return ([] if device == "cpu" else gpus[:1]) + [CPU_PROVIDER]
 
 
 @dataclass(frozen=True)
@@ -68,9 +98,20 @@ class ModelInfo:
 class ReliefModel:
     """A validated onnxruntime session with the model's metadata."""
 
-    def __init__(self, path, session, info, metadata):
+    def __init__(self, path, session, info, metadata, threads):
         self.path, self.session, self.info, self.metadata = path, session, info, metadata
+        self.threads = threads
         self._input = session.get_inputs()[0].name
+
+    @property
+    def provider(self):
+        """The execution provider that runs the network (the first that onnxruntime started)."""
+        return self.session.get_providers()[0]
+
+    def describe_device(self):
+        gpu = GPU_PROVIDERS.get(self.provider)
+        where = f"on {gpu}" if gpu else f"on the CPU with {self.threads} threads"
+        return f"The network runs {where} (onnxruntime {self.provider})."
 
     def run(self, batch):
         """Shade a float32 batch N x 1 x H x W; returns N x 1 x (H - 2b) x (W - 2b)."""
@@ -149,22 +190,27 @@ def model_file(path, precision="auto"):
         return quantised
     if precision == "auto" and quantised and os.path.isfile(quantised) and fast_int8_cpu():
         onnxruntime = _import_onnxruntime()
-        if "CUDAExecutionProvider" not in execution_providers(onnxruntime):
+        if execution_providers(onnxruntime.get_available_providers()) == [CPU_PROVIDER]:
             return quantised
     return path
 
 
-def load_model(path, threads=None):
-    """Open and validate a model (running on `threads` cores, see session_options); a ShadingError says
-    plainly what does not fit the contract."""
+def load_model(path, threads=None, device="auto"):
+    """Open and validate a model (running on `threads` cores, see session_options, and on `device`, see
+    execution_providers); a ShadingError says plainly what does not fit the contract."""
     onnxruntime = _import_onnxruntime()
+    providers = execution_providers(onnxruntime.get_available_providers(), device)
     if not os.path.isfile(path):
         raise ShadingError(f"The model file {path} does not exist.")
+    options = session_options(onnxruntime, threads)
     try:
-        session = onnxruntime.InferenceSession(path, sess_options=session_options(onnxruntime, threads),
-                                               providers=execution_providers(onnxruntime))
+        session = onnxruntime.InferenceSession(path, sess_options=options, providers=providers)
     except Exception as error:
         raise ShadingError(f"The model file {path} is not a readable ONNX model ({error}).") from error
+    if device == "gpu" and session.get_providers()[0] not in GPU_PROVIDERS:
+        raise ShadingError(f"DEVICE is gpu and onnxruntime offers {providers[0]}, but it did not start (its "
+                           "libraries, such as CUDA 12 and cuDNN 9 for NVIDIA GPUs, may be missing; QGIS's log "
+                           "or the terminal shows onnxruntime's reason). Choose DEVICE auto or cpu.")
     inputs, outputs = session.get_inputs(), session.get_outputs()
     if len(inputs) != 1 or len(outputs) != 1:
         raise ShadingError(f"The model {path} has {len(inputs)} inputs and {len(outputs)} outputs; "
@@ -175,7 +221,7 @@ def load_model(path, threads=None):
                                f"{arg.shape}; it must be float32 N x 1 x H x W.")
     metadata = session.get_modelmeta().custom_metadata_map
     info = _read_info(metadata, path, inputs[0].shape)
-    model = ReliefModel(path, session, info, metadata)
+    model = ReliefModel(path, session, info, metadata, options.intra_op_num_threads)
     size = info.tiles.input_size
     try:
         probe = model.run(np.zeros((1, 1, size, size), np.float32))
@@ -202,3 +248,19 @@ def shipped_models():
         if os.path.isdir(folder) else []
     names.sort(key=lambda name: name != DEFAULT_MODEL)
     return {name: os.path.join(folder, name + ".onnx") for name in names}
+
+
+def model_for_map_scale(models, map_scale):
+    """The path, among the networks in `models` ({name: path}, e.g. shipped_models()), whose training
+    cells are nearest (by ratio) to the cells that `map_scale` asks for (scale.cell_size_for_scale);
+    networks are the models that name their training relief (metadata z_range)."""
+    from .scale import cell_size_for_scale
+    onnxruntime = _import_onnxruntime()
+    wanted, fits = cell_size_for_scale(map_scale), []
+    for path in models.values():
+        metadata = onnxruntime.InferenceSession(path, providers=[CPU_PROVIDER]).get_modelmeta().custom_metadata_map
+        if "z_range" in metadata and "cell_size_m" in metadata:
+            fits.append((abs(math.log(float(metadata["cell_size_m"]) / wanted)), path))
+    if not fits:
+        raise ShadingError("No network among the models names its training cells; choose MODEL yourself.")
+    return min(fits)[1]

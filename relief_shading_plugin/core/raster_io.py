@@ -2,6 +2,7 @@
 import contextlib
 import os
 import tempfile
+import threading
 
 import numpy as np
 from osgeo import gdal
@@ -57,10 +58,14 @@ def refuse_overwriting(output_path, dataset, model_paths):
 
 
 class Elevations:
-    """The DEM on the shading grid: elevations with holes filled, and which cells hold data."""
+    """The DEM on the shading grid: elevations with holes filled, and which cells hold data. Blocks are
+    read by the thread that prepares tiles and by the one that writes windows; GDAL lets one thread at
+    a time use a dataset, hence the lock."""
 
     def __init__(self, dataset, band_index, workdir):
+        self._lock = threading.Lock()
         self._keep = [dataset]
+        self.water = None   # water.Water, whose cells read as their body's level
         self.band = dataset.GetRasterBand(band_index)
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
         self.z_min, self.z_max, self.missing = self._range()
@@ -99,17 +104,26 @@ class Elevations:
         return copy.GetRasterBand(1)
 
     def read(self, row, col, rows, cols):
-        """Elevations of a block; cells too far from any data to be filled take the lowest elevation."""
-        if not self.missing:
-            return self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
-        values, valid = self._read(self.filled, row, col, rows, cols)
-        values[~valid] = self.z_min
-        return values
+        """Elevations of a block as the network sees them: holes filled (cells too far from any data
+        take the lowest elevation), water flat."""
+        with self._lock:
+            if not self.missing:
+                values = self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
+            else:
+                values, valid = self._read(self.filled, row, col, rows, cols)
+                values[~valid] = self.z_min
+        return values if self.water is None else self.water.flatten(values, row, col)
+
+    def band_values(self, row, col, rows, cols):
+        """The DEM's own elevations of a block, and which of them hold data."""
+        with self._lock:
+            return self._read(self.band, row, col, rows, cols)
 
     def valid(self, row, col, rows, cols):
         if not self.missing:
             return np.ones((rows, cols), bool)
-        return self._read(self.band, row, col, rows, cols)[1]
+        with self._lock:
+            return self._read(self.band, row, col, rows, cols)[1]
 
 
 def resampled(dataset, band_index, grid, workdir):

@@ -27,7 +27,10 @@ from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, che
 from .raster_io import (FILL_DISTANCE, Elevations, ShadingWriter, gdal_exceptions, open_elevation, refuse_overwriting,
                         resampled)
 from .rotation import Rotation, sample, sample_axes
+from .scale import cell_size_from_scale
 from .tiling import SIZE_MULTIPLE, TileGeometry, reflect
+from .tone import Tone, check_controls
+from .water import Water, water_bodies
 from .windows import Window, windows
 
 SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
@@ -258,11 +261,11 @@ def _k_range(info, options, z_range, cell_m, report):
     return k_min, k_max
 
 
-def _cell_size_checks(options, cells, report):
-    """Refuse cells far finer than the DEM's (no terrain is added, only work); say when a raster is tiny."""
+def _cell_size_checks(cell_size, cells):
+    """Refuse cells far finer than the DEM's: no terrain is added, only work."""
     native_m = min(cells.x_m, cells.y_m)
-    if options.cell_size is not None and options.cell_size > 0 and options.cell_size * MAX_REFINEMENT < native_m:
-        raise ShadingError(f"CELL_SIZE {options.cell_size:g} m is more than {MAX_REFINEMENT} times finer than the "
+    if cell_size is not None and cell_size > 0 and cell_size * MAX_REFINEMENT < native_m:
+        raise ShadingError(f"CELL_SIZE {cell_size:g} m is more than {MAX_REFINEMENT} times finer than the "
                            f"DEM's cells of {native_m:.4g} m: finer cells add no terrain, only hours of work. "
                            f"Choose at least {native_m / MAX_REFINEMENT:.4g} m, or leave CELL_SIZE empty.")
 
@@ -279,7 +282,25 @@ def _cell_size_warning(cells, cell_m, info):
     return None
 
 
-def _shade_windows(windows, shader, elevations, writer, origin, report):
+def _finished(plan, elevations, window, shading):
+    """A window's shading with water and the tone controls applied, and which of its cells hold data
+    (water does, unless it is to be nodata)."""
+    block = (window.row, window.col, window.height, window.width)
+    valid = elevations.valid(*block)
+    if plan.tone is None:
+        return shading, valid
+    rows = np.arange(window.row - 1, window.row + window.height + 1)
+    cols = np.arange(window.col - 1, window.col + window.width + 1)
+    shading = plan.tone.apply(shading, sample_axes(elevations.read, rows, cols, elevations.height, elevations.width))
+    if plan.water is not None:
+        ids = plan.water.ids(*block)
+        water = ids > 0
+        shading[water] = plan.tone.water_tone(plan.water.levels[ids[water]])
+        valid = valid & ~water if plan.water.nodata else valid | water
+    return shading, valid
+
+
+def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
     """The block loop: shade the tiles each window needs, write the window, forget spent tiles.
     Windows are cells of the grid; the writer's raster starts at grid cell `origin` (row, col)."""
     last_use = {tile: i for i, (_, _, needed) in enumerate(windows) for tile in needed}
@@ -298,9 +319,9 @@ def _shade_windows(windows, shader, elevations, writer, origin, report):
                         seconds = time.perf_counter() - started
                         report.info(f"The first tile took {seconds:.2f} s: about {seconds * len(last_use):.0f} s "
                                     f"for all {len(last_use)} tiles on this computer.")
-            shading = shader.on_grid(needed, polygon, window)
+            shading, valid = _finished(plan, elevations, window, shader.on_grid(needed, polygon, window))
             writer.write(dataclasses.replace(window, row=window.row - origin[0], col=window.col - origin[1]),
-                         shading, elevations.valid(window.row, window.col, window.height, window.width))
+                         shading, valid)
             for tile in needed:
                 if last_use[tile] == index:
                     del shader.cache[tile]
@@ -315,7 +336,7 @@ class ShadingPlan:
 
     Plain values (paths, numbers, the lattice): they travel to other processes as they are, and each
     opens the source and the model itself (shade_area). `all_windows`, the (window, lattice polygon,
-    tiles it needs) of the whole grid, stays in the process that planned: it does not travel.
+    tiles it needs) of `area`, stays in the process that planned: it does not travel.
     """
     source: str          # the raster that is read: the DEM, or its copy resampled onto the grid
     band: int
@@ -332,6 +353,9 @@ class ShadingPlan:
     tiles: TileGeometry
     window: int
     metadata: dict
+    area: Window         # the cells shaded: the whole grid, or those of the extent asked for
+    tone: Optional[Tone] = None     # the tone controls (and water's tone); None: the network's shading
+    water: Optional[Water] = None
     all_windows: Optional[list] = None
 
     def __getstate__(self):
@@ -448,15 +472,20 @@ def plan_shading(input_path, output_path, model_path, options, report, workdir, 
     running = model_file(model_path, options.precision)
     refuse_overwriting(output_path, dataset, {model_path, running})
     _check_ranges(options)
-    model = load_model(running)
+    check_controls(options)
+    model = load_model(running, device=options.device)
     info = model.info
     azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
-                f"on {info.cell_size_m:g} m cells.")
+                f"on {info.cell_size_m:g} m cells. {model.describe_device()}")
 
     native, cells = native_grid(dataset), ground_cells(dataset)
-    _cell_size_checks(options, cells, report)
-    grid = shading_grid(native, cells, options.cell_size)
+    cell_size = options.cell_size
+    if cell_size is None and options.map_scale is not None:
+        cell_size, reason = cell_size_from_scale(options.map_scale, min(cells.x_m, cells.y_m))
+        report.info(reason)
+    _cell_size_checks(cell_size, cells)
+    grid = shading_grid(native, cells, cell_size)
     cell_m = metres_per_cell(grid, native, cells)
     warning = _cell_size_warning(cells, cell_m, info)
     if warning:
@@ -474,6 +503,8 @@ def plan_shading(input_path, output_path, model_path, options, report, workdir, 
         elevations = Elevations(*source, workdir)
     else:
         elevations = PlannedElevations(*source, scan(source_path, source[1], grid.height, grid.width))
+    if options.water is not None:
+        elevations.water = _water(options, grid, dataset.GetProjection(), elevations, workdir, report)
     z_range = (elevations.z_min, elevations.z_max) if options.z_min is None else (options.z_min, options.z_max)
     k_range = _k_range(info, options, z_range, cell_m, report)
     report.info(f"Elevations {elevations.z_min:.6g} to {elevations.z_max:.6g}; normalised from "
@@ -494,14 +525,60 @@ def plan_shading(input_path, output_path, model_path, options, report, workdir, 
                 "NEURAL_HILLSHADE_K_RANGE": f"{k_range[0]:g} {k_range[1]:g}",
                 "NEURAL_HILLSHADE_Z_RANGE": f"{z_range[0]:.8g} {z_range[1]:.8g}",
                 "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
+    tone = Tone.of(options, model, z_range, k_range, azimuth, cell_m, needed=elevations.water is not None)
+    if tone is not None:
+        report.info(_describe_tone(options, tone, elevations.water))
+    area = _extent_area(options.extent, grid)
     plan = ShadingPlan(source_path, source[1], model.path, info.name, azimuth, grid,
                        dataset.GetProjection(), cell_m, (elevations.z_min, elevations.z_max, elevations.missing),
-                       z_range, k_range, rotation, tiles, options.window, metadata)
-    plan.all_windows = plan.window_plan(Window(0, 0, grid.height, grid.width))
-    report.info(f"Shading {grid.width * grid.height:,} cells: {plan.tile_count} tiles, "
+                       z_range, k_range, rotation, tiles, options.window, metadata, area, tone, elevations.water)
+    plan.all_windows = plan.window_plan(area)
+    part = "" if area.size == grid.width * grid.height else \
+        f" (the extent: columns {area.col}-{area.col + area.width - 1}, rows {area.row}-{area.row + area.height - 1})"
+    report.info(f"Shading {area.size:,} cells{part}: {plan.tile_count} tiles, "
                 f"{plan.tile_count * tiles.input_size ** 2:,} cells computed by the network (the time it takes "
                 "follows from the first tile).")
     return plan, model, elevations
+
+
+def _water(options, grid, projection, elevations, workdir, report):
+    water = water_bodies(options.water, options.water_layer, options.water_nodata, grid, projection, elevations,
+                         workdir)
+    if water is None:
+        report.warning(f"No polygon of WATER {options.water} lies on the DEM: nothing is shaded as water. Check "
+                       "that the polygons cover the DEM's area.")
+    else:
+        levels = ", ".join(f"{level:.5g}" for level in water.levels[1:7]) + (", ..." if len(water.levels) > 7 else "")
+        report.info(f"Water: {len(water.levels) - 1} bodies from {options.water}, flattened to their shore "
+                    f"level ({levels} m) and drawn as " + ("nodata." if water.nodata else "one even tone."))
+    return water
+
+
+def _describe_tone(options, tone, water):
+    parts = [f"{name.upper()} {getattr(tone, name):g}" for name in ("aerial_perspective", "contrast", "brightness",
+                                                                     "flat_detail")
+             if getattr(tone, name) != getattr(Tone, name)]
+    return (f"Tone: {', '.join(parts) or 'as the network draws it'}; flat land's tone "
+            f"{min(tone.flat):.2f}-{max(tone.flat):.2f} stays as it is" + (" (water takes it)." if water else "."))
+
+
+def _extent_area(extent, grid):
+    """The Window of the grid's cells that meet `extent` (x_min, y_min, x_max, y_max, in the grid's
+    CRS); the whole grid for None."""
+    if extent is None:
+        return Window(0, 0, grid.height, grid.width)
+    x_min, y_min, x_max, y_max = extent
+    if not (x_min < x_max and y_min < y_max):
+        raise ShadingError(f"EXTENT {extent} is empty: give x min < x max and y min < y max, in the DEM's CRS.")
+    col0 = max(0, math.floor((x_min - grid.x0) / grid.cell_x))
+    col1 = min(grid.width, math.ceil((x_max - grid.x0) / grid.cell_x))
+    row0 = max(0, math.floor((grid.y0 - y_max) / grid.cell_y))
+    row1 = min(grid.height, math.ceil((grid.y0 - y_min) / grid.cell_y))
+    if col0 >= col1 or row0 >= row1:
+        bounds = ", ".join(f"{b:.6g}" for b in grid.bounds)
+        raise ShadingError(f"EXTENT {', '.join(f'{e:.6g}' for e in extent)} does not meet the DEM, which covers "
+                           f"{bounds} (x min, y min, x max, y max in its CRS). Choose an extent on the DEM.")
+    return Window(row0, col0, row1 - row0, col1 - col0)
 
 
 def write_shading(plan, model, elevations, windows, path, area, report):
@@ -510,7 +587,7 @@ def write_shading(plan, model, elevations, windows, path, area, report):
     writer = ShadingWriter(path, plan.area_grid(area), plan.projection, plan.metadata)
     try:
         shader = TileShader(model, elevations, plan.rotation, plan.tiles, plan.z_range, plan.k_range)
-        tile_count = _shade_windows(windows, shader, elevations, writer, (area.row, area.col), report)
+        tile_count = _shade_windows(windows, shader, plan, elevations, writer, (area.row, area.col), report)
         writer.commit()
     except BaseException:
         writer.discard()
@@ -525,10 +602,20 @@ def shade_area(plan, model, area, path):
     shaded); a tile that several areas need is shaded by each."""
     with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
         area_windows = plan.window_plan(area)
-        region = read_region(plan, {tile for _, _, needed in area_windows for tile in needed})
-        elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.scanned, region,
-                                       workdir)
-        return write_shading(plan, model, elevations, area_windows, path, area, Report())
+        return write_shading(plan, model, _area_elevations(plan, area_windows, workdir), area_windows, path, area,
+                             Report())
+
+
+def _area_elevations(plan, area_windows, workdir):
+    """The elevations that shading `area_windows` needs: only their cells read, and holes filled there."""
+    region = read_region(plan, {tile for _, _, needed in area_windows for tile in needed})
+    elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.scanned, region, workdir)
+    elevations.water = plan.water
+    return elevations
+
+
+def _scan_here(source, band, height, width):
+    return scan_area(gdal.Open(source), band, Window(0, 0, height, width))
 
 
 def shade_dem(input_path, output_path, model_path, options=None, report=None):
@@ -536,9 +623,12 @@ def shade_dem(input_path, output_path, model_path, options=None, report=None):
     options, report = options or ShadeOptions(), report or Report()
     started = time.perf_counter()
     with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
-        plan, model, elevations = plan_shading(input_path, output_path, model_path, options, report, workdir)
-        whole = Window(0, 0, plan.grid.height, plan.grid.width)
-        path, tile_count = write_shading(plan, model, elevations, plan.all_windows, output_path, whole, report)
+        # a preview reads and fills only the cells its tiles need
+        scan = _scan_here if options.extent is not None else None
+        plan, model, elevations = plan_shading(input_path, output_path, model_path, options, report, workdir, scan)
+        if scan is not None:
+            elevations = _area_elevations(plan, plan.all_windows, workdir)
+        path, tile_count = write_shading(plan, model, elevations, plan.all_windows, output_path, plan.area, report)
     seconds = time.perf_counter() - started
     report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s; wrote {path}.")
     return ShadeResult(path, plan.model_name, plan.azimuth, plan.k_range, plan.z_range, plan.cell_m, seconds)

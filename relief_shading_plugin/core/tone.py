@@ -1,0 +1,112 @@
+"""The cartographer's tone controls, applied to the network's shading cell by cell.
+
+Each control is a pure function of a cell's shading, its elevation and its slope, with figures
+fixed once for the whole raster (the elevation range, the network's tone of flat land): so a cell
+comes out the same whichever window or tile it is shaded in. They pivot on the tone the network
+gives flat land at the cell's elevation, so that lakes and plains keep their even grey.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ShadingError
+from .normalise import normalise_elevation
+from .slope import horn_gradients, lambert
+
+# relative elevations at which the network's tone of flat land is measured (interpolated between)
+FLAT_LEVELS = tuple(np.linspace(0.0, 1.0, 11))
+# lowland detail: full strength on slopes up to GENTLE degrees, none from STEEP on; the analytic
+# shading sees those slopes DETAIL_EXAGGERATION times steeper, so that landforms of a metre or two show
+GENTLE, STEEP = 2.0, 10.0
+DETAIL_EXAGGERATION = 4.0
+DETAIL_ALTITUDE = 45.0
+
+LIMITS = {"aerial_perspective": (-1.0, 1.0), "contrast": (0.1, 10.0), "brightness": (-1.0, 1.0),
+          "flat_detail": (0.0, 1.0)}
+NEUTRAL = {"aerial_perspective": 0.0, "contrast": 1.0, "brightness": 0.0, "flat_detail": 0.0}
+
+
+def check_controls(options):
+    """Refuse a control outside its range, naming the parameter and the range."""
+    for name, (low, high) in LIMITS.items():
+        value = getattr(options, name)
+        if value is not None and not (low <= value <= high):
+            raise ShadingError(f"{name.upper()} must lie between {low:g} and {high:g}, not {value:g}; leave it "
+                               f"empty (or {NEUTRAL[name]:g}) for the network's own tones.")
+
+
+def flat_tones(model, levels=FLAT_LEVELS):
+    """The network's shading of perfectly flat land at each relative elevation of `levels`."""
+    size = model.info.tiles.input_size
+    return tuple(float(np.median(model.run(np.full((1, 1, size, size), level, np.float32))))
+                 for level in levels)
+
+
+def smoothstep(x, low, high):
+    t = np.clip((x - low) / (high - low), 0.0, 1.0)
+    return t * t * (3 - 2 * t)
+
+
+@dataclass(frozen=True)
+class Tone:
+    """The controls of a run and the figures of the whole raster they use: plain values that travel."""
+    z_range: tuple
+    k_range: tuple
+    azimuth: float
+    cell_m: float
+    flat: tuple                    # flat_tones at FLAT_LEVELS
+    aerial_perspective: float = 0.0
+    contrast: float = 1.0
+    brightness: float = 0.0
+    flat_detail: float = 0.0
+
+    @classmethod
+    def of(cls, options, model, z_range, k_range, azimuth, cell_m, needed=False):
+        """The run's controls; None where all are empty or neutral (the shading is left as it is) and
+        the tone is not `needed` (water takes the tone of flat land)."""
+        chosen = {name: getattr(options, name) for name in NEUTRAL
+                  if getattr(options, name) not in (None, NEUTRAL[name])}
+        if not chosen and not needed:
+            return None
+        return cls(z_range, k_range, azimuth, cell_m, flat_tones(model), **chosen)
+
+    def flat_tone(self, z):
+        """The network's tone of flat land at elevations z."""
+        k = normalise_elevation(z, *self.z_range, *self.k_range)
+        return np.interp(k, FLAT_LEVELS, self.flat).astype(np.float32)
+
+    def water_tone(self, z):
+        """The even tone of water at level z: flat land's, through the brightness curve."""
+        return self.curve(self.flat_tone(z))
+
+    def apply(self, shading, z):
+        """The shading of a block with the controls applied; `z` holds its elevations with one cell
+        more on every side (for slopes)."""
+        inner = z[1:-1, 1:-1]
+        if self.flat_detail:
+            shading = shading + self.lowland_detail(z)
+        if self.aerial_perspective or self.contrast != 1.0:
+            flat = self.flat_tone(inner)
+            gain = self.contrast
+            if self.aerial_perspective:
+                z_min, z_max = self.z_range
+                height = np.clip((inner - z_min) / (z_max - z_min), 0, 1) if z_max > z_min else 0.5
+                gain = gain * 2.0 ** (self.aerial_perspective * (2 * height - 1))
+            shading = flat + (shading - flat) * gain
+        return self.curve(shading)
+
+    def curve(self, shading):
+        """Brightness: a power curve that keeps black and white (and clips to 0-1)."""
+        shading = np.clip(shading, 0.0, 1.0)
+        if self.brightness:
+            shading = shading ** (2.0 ** -self.brightness)
+        return shading.astype(np.float32)
+
+    def lowland_detail(self, z):
+        """Analytic shading's departure from its tone of flat land, on gentle slopes only."""
+        p, q = horn_gradients(z, self.cell_m)
+        slope = np.degrees(np.arctan(np.hypot(p, q)))
+        analytic = lambert(p * DETAIL_EXAGGERATION, q * DETAIL_EXAGGERATION, self.azimuth, DETAIL_ALTITUDE)
+        weight = self.flat_detail * (1 - smoothstep(slope, GENTLE, STEEP))
+        return (weight * (analytic - math.sin(math.radians(DETAIL_ALTITUDE)))).astype(np.float32)

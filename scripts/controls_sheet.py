@@ -1,0 +1,86 @@
+"""Pictures of the cartographer's controls on real DEMs, for the README.
+
+    python scripts/controls_sheet.py [OUT_FOLDER]     (default: docs)
+
+controls.png: each tone control beside the network's own shading, on every DEM of
+../shared/data/dems and the Interlaken Terrain Tiles DEM; water.png: the Interlaken lakes and the
+Kattegat sea from polygons of their flats (water_polygons), without and with WATER; preview.png: a
+preview EXTENT beside the same cells of the whole run.
+"""
+import argparse
+import os
+import sys
+import tempfile
+
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from osgeo import gdal  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+from relief_shading_plugin.core import ShadeOptions, shade_dem  # noqa: E402
+from relief_shading_plugin.core.model import shipped_models  # noqa: E402
+from scripts.water_polygons import INTERLAKEN_LAKES, KATTEGAT_SEA, water_polygons  # noqa: E402
+
+gdal.UseExceptions()
+SHARED = os.path.join(ROOT, "..", "shared", "data")
+DEMS = sorted(os.path.join(SHARED, "dems", name) for name in os.listdir(os.path.join(SHARED, "dems"))
+              if name.endswith(".tif") and "tiny" not in name) + [os.path.join(SHARED, "interlaken",
+                                                                               "dem_terraintiles_25m.tif")]
+CONTROLS = (("the network's own", {}), ("AERIAL_PERSPECTIVE 0.6", {"aerial_perspective": 0.6}),
+            ("CONTRAST 1.5", {"contrast": 1.5}), ("BRIGHTNESS 0.4", {"brightness": 0.4}),
+            ("FLAT_DETAIL 1", {"flat_detail": 1.0}))
+
+
+def shaded(dem, folder, name, **options):
+    path = os.path.join(folder, name + ".tif")
+    shade_dem(dem, path, shipped_models()["neural_swisstopo_smr100"], ShadeOptions(**options))
+    return np.ma.masked_equal(gdal.Open(path).ReadAsArray(), 0)
+
+
+def show(ax, image, title):
+    ax.imshow(image, cmap="gray", vmin=1, vmax=255, interpolation="lanczos")
+    ax.set_title(title, fontsize=8)
+    ax.set_axis_off()
+
+
+def controls(out, folder):
+    fig, axes = plt.subplots(len(DEMS), len(CONTROLS), figsize=(2.6 * len(CONTROLS), 2.5 * len(DEMS)))
+    for row, dem in enumerate(DEMS):
+        for column, (title, options) in enumerate(CONTROLS):
+            image = shaded(dem, folder, f"{row}_{column}", **options)
+            show(axes[row, column], image, (os.path.basename(dem)[:-4] + "\n" if column == 0 else "") + title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def water(out, folder):
+    cases = ((os.path.join(SHARED, "interlaken", "dem_terraintiles_25m.tif"), INTERLAKEN_LAKES),
+             (os.path.join(SHARED, "dems", "kattegat_coast_lowland_3arcsec.tif"), KATTEGAT_SEA))
+    fig, axes = plt.subplots(len(cases), 3, figsize=(11, 3.8 * len(cases)))
+    for row, (dem, rule) in enumerate(cases):
+        polygons = water_polygons(dem, os.path.join(folder, f"water{row}.gpkg"), **rule)
+        name = os.path.basename(dem)[:-4]
+        show(axes[row, 0], shaded(dem, folder, f"w{row}a"), f"{name}\nthe network's own")
+        show(axes[row, 1], shaded(dem, folder, f"w{row}b", water=polygons), "WATER: one even tone")
+        show(axes[row, 2], shaded(dem, folder, f"w{row}c", water=polygons, water_nodata=True),
+             "WATER as no data (transparent)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("out", nargs="?", default=os.path.join(ROOT, "docs"))
+    args = p.parse_args(argv)
+    with tempfile.TemporaryDirectory() as folder:
+        controls(os.path.join(args.out, "controls.png"), folder)
+        water(os.path.join(args.out, "water.png"), folder)
+
+
+if __name__ == "__main__":
+    main()
