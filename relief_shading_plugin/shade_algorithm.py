@@ -1,16 +1,18 @@
 """The Processing algorithm "Neural hillshade": a thin adapter from parameters to core.shade_dem."""
 import os
 
-from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessingAlgorithm,
+from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessing, QgsProcessingAlgorithm,
                        QgsProcessingException, QgsProcessingLayerPostProcessorInterface,
-                       QgsProcessingParameterBand, QgsProcessingParameterDefinition,
-                       QgsProcessingParameterEnum, QgsProcessingParameterFile,
-                       QgsProcessingParameterNumber, QgsProcessingParameterRasterDestination,
-                       QgsProcessingParameterRasterLayer, QgsSingleBandGrayRenderer)
+                       QgsProcessingParameterBand, QgsProcessingParameterBoolean,
+                       QgsProcessingParameterDefinition, QgsProcessingParameterEnum,
+                       QgsProcessingParameterExtent, QgsProcessingParameterFeatureSource,
+                       QgsProcessingParameterFile, QgsProcessingParameterNumber,
+                       QgsProcessingParameterRasterDestination, QgsProcessingParameterRasterLayer,
+                       QgsSingleBandGrayRenderer)
 from qgis.PyQt.QtGui import QIcon, QPainter
 
 from .core import Cancelled, Report, ShadeOptions, ShadingError, shade_dem
-from .core.model import PRECISIONS, shipped_models
+from .core.model import PRECISIONS, model_for_map_scale, shipped_models
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
 
@@ -21,6 +23,12 @@ if hasattr(Qgis, "ProcessingNumberParameterType"):
 else:
     INTEGER, DOUBLE = QgsProcessingParameterNumber.Type.Integer, QgsProcessingParameterNumber.Type.Double
     ADVANCED = QgsProcessingParameterDefinition.Flag.FlagAdvanced
+POLYGONS = (Qgis.ProcessingSourceType.VectorPolygon if hasattr(Qgis, "ProcessingSourceType")
+            else QgsProcessing.SourceType.TypeVectorPolygon)
+# formats whose file (and layer name) the core's OGR reads as they are; any other layer (a memory
+# layer, a web service, a selection) is first written to a temporary GeoPackage
+WATER_FORMATS = ["gpkg", "shp"]
+DEVICES = ("auto", "cpu", "gpu")
 
 # the light every shipped network was trained with (upper left, the cartographic convention); the
 # Toolbox shows it for AZIMUTH, while an AZIMUTH left out or NULL takes the light of the model itself
@@ -72,6 +80,38 @@ PARAMETERS = (
      "50 m for 1:250,000). Empty: the layer's own cells (geographic layers are resampled to cells square "
      "on the ground). At most 4 times finer than the layer's own cells (finer cells add no terrain, only "
      "work); stay within 10 times the network's training cell size."),
+    ("MAP_SCALE", "Map scale (denominator, e.g. 250000)",
+     "The scale of the map the shading is for, e.g. 250000 for 1:250,000. With the cell size empty, it "
+     "sets the cells to 0.1 mm on the map (25 m at 1:250,000, never finer than the layer's own cells), so "
+     "the network generalises for that scale; the log says which cells it chose. From qgis_process or a "
+     "script without MODEL, it also picks the shipped network trained on the cells nearest that scale; "
+     "a shading model chosen in the dialog stays."),
+    ("AERIAL_PERSPECTIVE", "Aerial perspective (-1 to 1)",
+     "Contrast that changes with elevation, as distance softens a view from above: above 0 peaks and "
+     "ridges stay crisp while valleys recede into soft grey; below 0 the reverse, lowlands crisp and "
+     "summits faded. Empty or 0: as the network shades."),
+    ("CONTRAST", "Contrast (0.1-10)",
+     "Stretches the shading around the grey of flat land, so lakes and plains keep their tone while "
+     "slopes grow darker and lighter (above 1) or fade towards it (below 1). Empty or 1: unchanged."),
+    ("BRIGHTNESS", "Brightness (-1 to 1)",
+     "Lightens (above 0) or darkens (below 0) the middle tones along a curve, keeping the darkest shadows "
+     "and pure white where they are. Empty or 0: unchanged."),
+    ("FLAT_DETAIL", "Detail on flat land (0-1)",
+     "Brings out small landforms of lowlands, terraces, dunes, levees and old river beds, which the "
+     "network smooths away: blends in that much of a plain analytic shading, on gentle slopes only, "
+     "fading out smoothly as slopes steepen, so mountains keep the network's generalised look. "
+     "Empty or 0: none."),
+    ("WATER", "Lakes and sea (polygons)",
+     "Polygons of lakes and sea, in any CRS: their surface comes out as one even tone (the grey the "
+     "network gives flat land) instead of the ripples of the elevation model's noise, or transparent, "
+     "as chosen below. Any polygon layer; selected features only where ticked."),
+    ("WATER_NODATA", "Water as no data (transparent)",
+     "Ticked: the water polygons come out as no data, so the map's own water colour shows through the "
+     "shading. Not ticked: water comes out as one even tone."),
+    ("EXTENT", "Shade only this extent (preview)",
+     "Shades only the cells of the elevation model inside this extent, in any CRS, to try the settings "
+     "on a small area first: its cells come out exactly as in a shading of the whole layer, so the "
+     "result is also a clean piece of it. The result covers just these cells. Empty: the whole layer."),
     ("BLEND", "Tile blending width (cells)",
      "The network shades tile by tile; this is the width of the seam where neighbouring tiles cross-fade."),
     ("TILE_SIZE", "Tile size (cells)",
@@ -82,6 +122,11 @@ PARAMETERS = (
      "\"auto\" runs a model's int8 version (MODEL.int8.onnx beside it) where there is one and the "
      "processor has int8 dot-product instructions; \"float\" always the full-precision model. The shipped "
      "networks have no int8 version: quantised, they stray too far from the float shading."),
+    ("DEVICE", "Device",
+     "Where the network runs: \"gpu\" on the graphics card (NVIDIA with onnxruntime-gpu, DirectX 12 "
+     "with onnxruntime-directml, Apple's with Core ML; if this onnxruntime offers none, the run stops and "
+     "says which package brings one), \"cpu\" on the processor, \"auto\" on the graphics card where "
+     "onnxruntime offers one, else on the processor."),
     ("OUTPUT", "Neural hillshade",
      "An 8-bit GeoTIFF on the grid and in the CRS of the elevation model: 1 darkest, 255 white, 0 no data. "
      "It opens grey and transparent where there is no data, in Multiply blend mode: put it above your map "
@@ -89,7 +134,7 @@ PARAMETERS = (
 )
 LABELS = {name: label for name, label, _ in PARAMETERS}
 HELPS = {name: text for name, _, text in PARAMETERS}
-ADVANCED_PARAMETERS = ("BLEND", "TILE_SIZE", "PRECISION")
+ADVANCED_PARAMETERS = ("BLEND", "TILE_SIZE", "PRECISION", "DEVICE")
 
 HELP = "\n".join((
     "<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on "
@@ -190,24 +235,60 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
                 _optional_number("Z_MIN"),
                 _optional_number("Z_MAX"),
                 _optional_number("CELL_SIZE"),
+                _optional_number("MAP_SCALE", 1000),
+                _optional_number("AERIAL_PERSPECTIVE", -1, 1),
+                _optional_number("CONTRAST", 0.1, 10),
+                _optional_number("BRIGHTNESS", -1, 1),
+                _optional_number("FLAT_DETAIL", 0, 1),
+                QgsProcessingParameterFeatureSource("WATER", LABELS["WATER"], [POLYGONS], optional=True),
+                QgsProcessingParameterBoolean("WATER_NODATA", LABELS["WATER_NODATA"], False),
+                QgsProcessingParameterExtent("EXTENT", LABELS["EXTENT"], optional=True),
                 QgsProcessingParameterNumber("BLEND", LABELS["BLEND"], INTEGER, 20, False, 0),
                 _optional_number("TILE_SIZE", 32, integer=True),
                 QgsProcessingParameterEnum("PRECISION", LABELS["PRECISION"], list(PRECISIONS), False, "auto",
                                            False, True),
+                QgsProcessingParameterEnum("DEVICE", LABELS["DEVICE"], list(DEVICES), False, "auto", False, True),
                 QgsProcessingParameterRasterDestination("OUTPUT", LABELS["OUTPUT"])):
             parameter.setHelp(HELPS[parameter.name()])
             if parameter.name() in ADVANCED_PARAMETERS:
                 parameter.setFlags(parameter.flags() | ADVANCED)
             self.addParameter(parameter)
 
-    def _model_path(self, parameters, context):
+    def checkParameterValues(self, parameters, context):  # noqa: N802
+        # NULL (a script's qgis.core.NULL, an empty attribute) means not set, as a value left out does; QGIS
+        # 3.22 reads it as 0, below the minimum of CONTRAST and MAP_SCALE, and as no choice of MODEL
+        given = {name: value for name, value in parameters.items() if value not in (None,)}
+        return super().checkParameterValues(given, context)
+
+    def _model_path(self, parameters, context, map_scale):
         custom = self.parameterAsFile(parameters, "MODEL_FILE", context)
         if custom:
             return custom
         if not self.models:
             raise QgsProcessingException("No model is installed in the plugin's models folder; choose a "
                                          "custom model file.")
+        if map_scale is not None and parameters.get("MODEL") in (None, ""):   # absent or NULL: the scale chooses
+            return model_for_map_scale(self.models, map_scale)
         return self.models[self.parameterAsEnumString(parameters, "MODEL", context)]
+
+    def _water(self, parameters, context, feedback):
+        """(file, layer name or None) of the water polygons that OGR reads, or (None, None)."""
+        if parameters.get("WATER") in (None, ""):
+            return None, None
+        path, layer_name = self.parameterAsCompatibleSourceLayerPathAndLayerName(
+            parameters, "WATER", context, WATER_FORMATS, "gpkg", feedback)
+        if not path:
+            raise QgsProcessingException(f"The water layer {parameters['WATER']} cannot be read as polygons.")
+        return path, layer_name or None
+
+    def _extent(self, parameters, context, layer):
+        """The EXTENT in the DEM's CRS as (x min, y min, x max, y max), or None for the whole DEM."""
+        if parameters.get("EXTENT") in (None, ""):
+            return None
+        rectangle = self.parameterAsExtent(parameters, "EXTENT", context, layer.crs())
+        if rectangle.isNull():
+            return None
+        return (rectangle.xMinimum(), rectangle.yMinimum(), rectangle.xMaximum(), rectangle.yMaximum())
 
     def _number(self, parameters, name, context, integer=False):
         if parameters.get(name) in (None, ""):   # also QGIS's NULL, which equals None
@@ -224,6 +305,8 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
             raise QgsProcessingException(f"The layer {layer.name()} is not a file raster (provider "
                                          f"{layer.providerType()}); save it as a GeoTIFF first.")
         output = self.parameterAsOutputLayer(parameters, "OUTPUT", context)
+        water, water_layer = self._water(parameters, context, feedback)
+        map_scale = self._number(parameters, "MAP_SCALE", context)
         options = ShadeOptions(
             band=self._number(parameters, "BAND", context, integer=True) or 1,
             azimuth=self._number(parameters, "AZIMUTH", context),
@@ -232,9 +315,17 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
             cell_size=self._number(parameters, "CELL_SIZE", context),
             blend=self.parameterAsInt(parameters, "BLEND", context),
             tile_size=self._number(parameters, "TILE_SIZE", context, integer=True),
-            precision=self.parameterAsEnumString(parameters, "PRECISION", context))
+            precision=self.parameterAsEnumString(parameters, "PRECISION", context),
+            aerial_perspective=self._number(parameters, "AERIAL_PERSPECTIVE", context),
+            contrast=self._number(parameters, "CONTRAST", context),
+            brightness=self._number(parameters, "BRIGHTNESS", context),
+            flat_detail=self._number(parameters, "FLAT_DETAIL", context),
+            water=water, water_layer=water_layer,
+            water_nodata=self.parameterAsBoolean(parameters, "WATER_NODATA", context),
+            extent=self._extent(parameters, context, layer), map_scale=map_scale,
+            device=self.parameterAsEnumString(parameters, "DEVICE", context))
         try:
-            result = shade_dem(layer.source(), output, self._model_path(parameters, context), options,
+            result = shade_dem(layer.source(), output, self._model_path(parameters, context, map_scale), options,
                                FeedbackReport(feedback))
         except ShadingError as error:
             raise QgsProcessingException(str(error)) from error
