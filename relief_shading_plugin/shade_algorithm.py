@@ -104,10 +104,11 @@ PARAMETERS = (
     ("WATER", "Lakes and sea (polygons)",
      "Polygons of lakes and sea, in any CRS: their surface comes out as one even tone (the grey the "
      "network gives flat land) instead of the ripples of the elevation model's noise, or transparent, "
-     "as chosen below. Any polygon layer; selected features only where ticked."),
+     "as chosen below. Any polygon layer (selected features only where ticked); from the shell a file, "
+     "with |layername=lakes for one layer of a GeoPackage."),
     ("WATER_NODATA", "Water as no data (transparent)",
-     "Ticked: the water polygons come out as no data, so the map's own water colour shows through the "
-     "shading. Not ticked: water comes out as one even tone."),
+     "Ticked (true): the water polygons come out as no data, so the map's own water colour shows through "
+     "the shading. Not ticked (false, the default): water comes out as one even tone."),
     ("EXTENT", "Shade only this extent (preview)",
      "Shades only the cells of the elevation model inside this extent, in any CRS, to try the settings "
      "on a small area first: its cells come out exactly as in a shading of the whole layer, so the "
@@ -260,7 +261,7 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         given = {name: value for name, value in parameters.items() if value not in (None,)}
         return super().checkParameterValues(given, context)
 
-    def _model_path(self, parameters, context, map_scale):
+    def _model_path(self, parameters, context, map_scale, feedback):
         custom = self.parameterAsFile(parameters, "MODEL_FILE", context)
         if custom:
             return custom
@@ -268,7 +269,10 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
             raise QgsProcessingException("No model is installed in the plugin's models folder; choose a "
                                          "custom model file.")
         if map_scale is not None and parameters.get("MODEL") in (None, ""):   # absent or NULL: the scale chooses
-            return model_for_map_scale(self.models, map_scale)
+            path = model_for_map_scale(self.models, map_scale)
+            feedback.pushInfo(f"MODEL left out: for MAP_SCALE 1:{map_scale:,.0f}, the shipped network trained on "
+                              f"the cells nearest that scale, {os.path.basename(path)[:-len('.onnx')]}.")
+            return path
         return self.models[self.parameterAsEnumString(parameters, "MODEL", context)]
 
     def _water(self, parameters, context, feedback):
@@ -325,8 +329,8 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
             extent=self._extent(parameters, context, layer), map_scale=map_scale,
             device=self.parameterAsEnumString(parameters, "DEVICE", context))
         try:
-            result = shade_dem(layer.source(), output, self._model_path(parameters, context, map_scale), options,
-                               FeedbackReport(feedback))
+            model = self._model_path(parameters, context, map_scale, feedback)
+            result = shade_dem(layer.source(), output, model, options, FeedbackReport(feedback))
         except ShadingError as error:
             raise QgsProcessingException(str(error)) from error
         except Cancelled:

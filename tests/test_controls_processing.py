@@ -2,6 +2,7 @@
 device, through processing.run, batch rows, a graphical model and qgis_process."""
 import os
 import shutil
+import sys
 
 import numpy as np
 import pytest
@@ -157,12 +158,11 @@ def test_controls_are_registered_in_dialog_order_optional_short_and_explained(pr
         assert (name in ADVANCED_PARAMETERS) == (name == "DEVICE") == bool(parameter.flags() & ADVANCED_FLAG)
         if limits:
             assert parameter.defaultValue() is None and parameter.minimum() == limits[0]
-            assert parameter.maximum() == limits[1] if limits[1] is not None else parameter.maximum() > 1e300
+            assert parameter.maximum() == (sys.float_info.max if limits[1] is None else limits[1])   # max: none
     assert algorithm.parameterDefinition("DEVICE").options() == ["auto", "cpu", "gpu"]
     assert algorithm.parameterDefinition("DEVICE").defaultValue() == "auto"
     assert algorithm.parameterDefinition("WATER_NODATA").defaultValue() is False
     assert algorithm.parameterDefinition("WATER").dataTypes() == [POLYGONS]
-
 
 
 @pytest.mark.parametrize("name, value", [("CONTRAST", 0.05), ("CONTRAST", 11), ("AERIAL_PERSPECTIVE", -1.5),
@@ -343,6 +343,8 @@ def test_map_scale_without_a_model_picks_the_25_m_network(provider, volcano, tmp
     # 0.1 mm at 1:250,000 is 25 m, finer than the DEM's 30 m cells: it keeps its own, and says why
     assert metadata(output)["NEURAL_HILLSHADE_CELL_SIZE_M"] == "30"
     assert any("MAP_SCALE 1:250,000" in line and "30 m" in line for line in feedback.lines), feedback.lines
+    assert "MODEL left out: for MAP_SCALE 1:250,000, the shipped network trained on the cells nearest that scale, " \
+           "neural_swisstopo_smr100_25m." in feedback.lines
 
 
 def test_map_scale_sets_the_cells_as_cell_size_would(provider, volcano, tmp_path):  # noqa: F811
