@@ -8,6 +8,7 @@ OUTPUT, which every worker must reach (one file system, shared). A worker lost i
 task costs only that task: the scheduler gives it to another worker, which writes the same block.
 """
 import contextlib
+import dataclasses
 import functools
 import logging
 import math
@@ -48,10 +49,10 @@ def connect(workers=None, scheduler=None):
 
 
 @functools.lru_cache(maxsize=2)
-def _model(path):
+def _model(path, device):
     # one onnxruntime thread per task: a worker runs a task on each of its threads, so it uses the cores
     # its threads stand for, not every core of the computer
-    return load_model(path, threads=1)
+    return load_model(path, threads=1, device=device)
 
 
 def _count(number, thing):
@@ -67,10 +68,10 @@ def _scan_task(source, band, area):
         return scan_area(open_elevation(source, band), band, area)
 
 
-def _shade_task(plan, area, path):
+def _shade_task(plan, area, path, device):
     gdal.SetCacheMax(GDAL_CACHE)
     started = time.perf_counter()
-    path, tiles = shade_area(plan, _model(plan.model_path), area, path)
+    path, tiles = shade_area(plan, _model(plan.model_path, device), area, path)
     return {"path": path, "tiles": tiles, "seconds": time.perf_counter() - started,
             "worker": get_worker().address, "peak_rss_mb": _peak_rss_mb()}
 
@@ -83,14 +84,15 @@ def default_block(height, width, workers):
 
 class ClusterRun(contextlib.ExitStack):
     """Runs a plan's tasks in blocks of `block_size` cells a side (None: default_block) on the cluster
-    that connect(workers, scheduler) reaches, telling `report`. It connects at its first task, so that
-    the checks of planning come first, and lets go of the cluster at the end of its `with` block."""
+    that connect(workers, scheduler) reaches, the network on each worker's `device` (core.model.DEVICES),
+    telling `report`. It connects at its first task, so that the checks of planning come first, and lets
+    go of the cluster at the end of its `with` block."""
 
-    def __init__(self, block_size, report, workers=None, scheduler=None):
+    def __init__(self, block_size, report, device="auto", workers=None, scheduler=None):
         super().__init__()
-        self.block_size, self.report, self.where = block_size, report, (workers, scheduler)
+        self.block_size, self.report, self.device, self.where = block_size, report, device, (workers, scheduler)
         self.run = uuid.uuid4().hex[:8]   # task names of this run, apart from other runs on the scheduler
-        self.empty = set()   # blocks that the scan found without data
+        self.scan_block, self.empty = None, set()   # the scan's blocks, and the corners of those without data
 
     @functools.cached_property
     def client(self):
@@ -124,26 +126,37 @@ class ClusterRun(contextlib.ExitStack):
     def scan(self, source, band, height, width):
         """The plan's scan of the raster at `source`, block by block on the workers."""
         workers = self.workers()
-        self.block_size = self.block_size or default_block(height, width, workers)
+        self.scan_block = self.block_size or default_block(height, width, workers)
         self.report.info(f"Scanning the elevations on {_count(workers, 'worker')}.")
         started = time.perf_counter()
-        areas = [(source, band, area) for area in windows(height, width, self.block_size)]
+        areas = [(source, band, area) for area in windows(height, width, self.scan_block)]
         parts = {args[2]: result for args, result in self._gather("scan", _scan_task, areas, lambda a: a[2].size)}
-        self.empty = {area for area, (_, _, missing) in parts.items() if missing == area.size}
+        self.empty = {(area.row, area.col) for area, (_, _, missing) in parts.items() if missing == area.size}
         self.report.info(f"Scanned {height * width:,} cells in {time.perf_counter() - started:.1f} s.")
         return (min(p[0] for p in parts.values()), max(p[1] for p in parts.values()),
                 sum(p[2] for p in parts.values()))
 
+    def _without_data(self, block):
+        """Whether the scan found no data in any of its blocks that `block` (a Window of the grid) meets."""
+        step = self.scan_block
+        return all((row, col) in self.empty
+                   for row in range(block.row // step * step, block.row + block.height, step)
+                   for col in range(block.col // step * step, block.col + block.width, step))
+
     def shade(self, plan, folder):
-        """Shade the blocks of the plan into GeoTIFFs in `folder`; returns [(area, file)] in grid order.
-        A block without data is left out: its cells are nodata however they shade."""
-        blocks = windows(plan.grid.height, plan.grid.width, self.block_size)
-        areas = [area for area in blocks if area not in self.empty]
+        """Shade the plan's area, in blocks from its corner, into GeoTIFFs in `folder`; returns [(block,
+        file)] in grid order. A block without data is left out: its cells are nodata however they shade."""
+        workers, area = self.workers(), plan.area
+        size = self.block_size or default_block(area.height, area.width, workers)
+        blocks = [dataclasses.replace(block, row=area.row + block.row, col=area.col + block.col)
+                  for block in windows(area.height, area.width, size)]
+        # an extent wholly without data still makes one block: the mosaic takes its band from the blocks
+        areas = [block for block in blocks if not self._without_data(block)] or blocks[:1]
         empty = len(blocks) - len(areas)
-        self.report.info(f"Shading {_count(len(areas), 'block')} of up to {self.block_size} x {self.block_size} "
-                         f"cells on {_count(self.workers(), 'worker')}"
+        self.report.info(f"Shading {_count(len(areas), 'block')} of up to {size} x {size} "
+                         f"cells on {_count(workers, 'worker')}"
                          + (f" ({_count(empty, 'block')} without data left empty)." if empty else "."))
-        tasks = [(plan, area, os.path.join(folder, f"block_{area.row}_{area.col}.tif")) for area in areas]
+        tasks = [(plan, area, os.path.join(folder, f"block_{area.row}_{area.col}.tif"), self.device) for area in areas]
         started, tiles, peak = time.perf_counter(), 0, {}
         for _, result in self._gather("block", _shade_task, tasks, lambda args: args[1].size):
             if not peak:
@@ -154,4 +167,4 @@ class ClusterRun(contextlib.ExitStack):
                          f"{_count(len(areas), 'block')} in {time.perf_counter() - started:.1f} s (one process shades "
                          f"{plan.tile_count}: each block shades the tiles at its edges too); peak memory of a worker "
                          f"{max(peak.values()):.0f} MB.")
-        return [(area, path) for _, area, path in tasks]
+        return [(area, path) for _, area, path, _ in tasks]

@@ -18,12 +18,14 @@ SOURCE = ('<SimpleSource><SourceFilename relativeToVRT="0">{path}</SourceFilenam
 
 
 def mosaic(plan, blocks, path):
-    """A VRT at `path` of the shaded blocks, [(area, GeoTIFF)], each at its cells of the plan's grid
-    (whole cell offsets, never worked out again from coordinates); the band as the blocks have it."""
+    """A VRT at `path` of the plan's area from its shaded blocks, [(block, GeoTIFF)] (Windows of the
+    grid), each at its cells (whole cell offsets, never worked out again from coordinates); the band as
+    the blocks have it."""
     first = gdal.Open(blocks[0][1])
     template = first.GetRasterBand(1)
-    vrt = gdal.GetDriverByName("VRT").Create(path, plan.grid.width, plan.grid.height, 0)
-    vrt.SetGeoTransform(plan.grid.geotransform)
+    grid = plan.area_grid(plan.area)
+    vrt = gdal.GetDriverByName("VRT").Create(path, grid.width, grid.height, 0)
+    vrt.SetGeoTransform(grid.geotransform)
     if plan.projection:
         vrt.SetProjection(plan.projection)
     vrt.SetMetadata(plan.metadata)
@@ -32,10 +34,10 @@ def mosaic(plan, blocks, path):
     band.SetNoDataValue(template.GetNoDataValue())
     band.SetColorInterpretation(template.GetColorInterpretation())
     band.SetDescription(template.GetDescription())
-    for index, (area, block) in enumerate(blocks):
-        band.SetMetadataItem(f"source_{index}", SOURCE.format(path=escape(block), width=area.width,
-                                                              height=area.height, col=area.col, row=area.row),
-                             "new_vrt_sources")
+    for index, (block, file) in enumerate(blocks):
+        band.SetMetadataItem(f"source_{index}", SOURCE.format(path=escape(file), width=block.width,
+                                                              height=block.height, col=block.col - plan.area.col,
+                                                              row=block.row - plan.area.row), "new_vrt_sources")
     vrt.FlushCache()
     return path
 

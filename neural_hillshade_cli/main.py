@@ -9,10 +9,10 @@ import tempfile
 import time
 
 from relief_shading_plugin.core import Report, ShadeOptions, ShadingError
-from relief_shading_plugin.core.model import DEFAULT_MODEL, PRECISIONS, shipped_models
+from relief_shading_plugin.core.model import DEFAULT_MODEL, DEVICES, PRECISIONS, model_for_map_scale, shipped_models
 from relief_shading_plugin.core.raster_io import gdal_exceptions
-from relief_shading_plugin.core.shade import plan_shading, write_shading
-from relief_shading_plugin.core.windows import Window
+# a preview in one process reads and fills only the cells it needs, as shade_dem does
+from relief_shading_plugin.core.shade import _area_elevations, _scan_here, plan_shading, write_shading
 
 from .cog import mosaic, write_cog
 
@@ -46,7 +46,6 @@ OPTION_NAMES = {"K_MIN": "--k-min", "K_MAX": "--k-max", "Z_MIN": "--z-min", "Z_M
                 "CONTRAST": "--contrast", "BRIGHTNESS": "--brightness", "FLAT_DETAIL": "--flat-detail",
                 "WATER_LAYER": "--water-layer", "WATER_NODATA": "--water-nodata", "WATER": "--water",
                 "EXTENT": "--extent", "MAP_SCALE": "--map-scale", "DEVICE": "--device"}
-DEVICES = ("auto", "cpu", "gpu")
 
 
 def _number(text, low=None, high=None, whole=False):
@@ -113,13 +112,13 @@ def parser():
     shading.add_argument("--z-max", type=_number, metavar="METRES", help="the elevation mapped to --k-max "
                          "(default: the DEM's highest)")
     shading.add_argument("--cell-size", type=_number, metavar="METRES", help="resample the DEM to cells of this "
-                         "size first: coarser cells generalise as for a smaller map scale (e.g. 50 m for "
+                         "size first: coarser cells generalise as for a smaller map scale (e.g. 25 m for "
                          "1:250,000); at most 4 times finer than the DEM's (default: the DEM's own cells, or "
                          "those of --map-scale)")
-    shading.add_argument("--map-scale", type=_between(1, None), metavar="DENOMINATOR", help="the scale "
-                         "of your map, e.g. 250000 for 1:250,000: shades on cells that generalise the terrain as "
-                         "a map of that scale does (unless --cell-size), with the shipped network trained "
-                         "nearest to it (unless --model or --model-file)")
+    shading.add_argument("--map-scale", type=_between(1, None), metavar="DENOMINATOR", help="the scale of your "
+                         "map, e.g. 250000 for 1:250,000: shades on cells of 0.1 mm on the map (25 m at "
+                         "1:250,000; never finer than the DEM's, and --cell-size comes first), with the shipped "
+                         "network trained on the cells nearest them (unless --model or --model-file)")
     shading.add_argument("--extent", type=_number, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
                          help="shade only the cells of this rectangle, in the coordinates of the DEM's CRS (its "
                          "units: metres, degrees, ...): a quick preview of a large DEM whose cells are exactly "
@@ -230,7 +229,6 @@ def _model(args):
     if args.model:
         return models[args.model]
     if args.map_scale and models:
-        from relief_shading_plugin.core.model import model_for_map_scale
         return model_for_map_scale(models, args.map_scale)
     if DEFAULT_MODEL not in models:
         raise ShadingError("No model is installed in the models folder; give --model-file.")
@@ -274,14 +272,16 @@ def shade(args, report):
         with gdal_exceptions():
             if args.workers or args.scheduler:
                 from .cluster import ClusterRun   # dask only where a cluster is asked for
-                with ClusterRun(args.block_size, report, args.workers, args.scheduler) as run:
+                with ClusterRun(args.block_size, report, args.device, args.workers, args.scheduler) as run:
                     plan, _, _ = plan_shading(dem, output, model, _options(args), report, folder, scan=run.scan)
                     source = mosaic(plan, run.shade(plan, folder), os.path.join(folder, "blocks.vrt"))
             else:
-                plan, network, elevations = plan_shading(dem, output, model, _options(args), report, folder)
-                whole = Window(0, 0, plan.grid.height, plan.grid.width)
+                scan = _scan_here if args.extent else None
+                plan, network, elevations = plan_shading(dem, output, model, _options(args), report, folder, scan)
+                if scan:
+                    elevations = _area_elevations(plan, plan.all_windows, folder)
                 source, tiles = write_shading(plan, network, elevations, plan.all_windows,
-                                              os.path.join(folder, "shading.tif"), whole, report)
+                                              os.path.join(folder, "shading.tif"), plan.area, report)
                 report.info(f"Shaded {tiles} tiles in {time.perf_counter() - started:.1f} s.")
             report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews).")
             writing = time.perf_counter()
