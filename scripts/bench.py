@@ -35,6 +35,16 @@ CORE = ("import sys, time; sys.path.insert(0, {root!r});"
         "shade_dem({dem!r}, {out!r}, {model!r}, ShadeOptions(**{options!r}))")
 
 
+PREVIEW = 1000   # cells a side of the preview extent, in the middle of the bench DEM
+TONES = {"aerial_perspective": 0.5, "contrast": 1.3, "brightness": 0.2, "flat_detail": 0.5}
+
+
+def preview_extent(size):
+    """The extent (in the bench DEM's CRS) of its central PREVIEW x PREVIEW cells."""
+    x0, y0 = 500000 + (size - PREVIEW) / 2 * CELL, 9950000 - (size - PREVIEW) / 2 * CELL
+    return (x0, y0 - PREVIEW * CELL, x0 + PREVIEW * CELL, y0)
+
+
 def bench_dem(size, vrt=False):
     """Real hills and coast of Gabon resampled to size x size cells of 20 m, in UTM 32S."""
     path = os.path.join(OUT, f"dem{size}." + ("vrt" if vrt else "tif"))
@@ -117,13 +127,17 @@ def main():
         ("core, large tiles fixed at 1024, float", core_case(dem, model, {"precision": "float", "tile_size": 1024}),
          None),
         ("core, paper tiles 256/156, float", core_case(dem, model, {"precision": "float", "tile_size": 256}), None),
+        ("core, all four tone controls, float", core_case(dem, model, {"precision": "float", **TONES}), None),
+        (f"core, preview EXTENT of {PREVIEW} x {PREVIEW} cells, float",
+         core_case(dem, model, {"precision": "float", "extent": preview_extent(args.size)}), None, PREVIEW ** 2),
     ]
     if os.path.exists(model[:-len(".onnx")] + INT8_SUFFIX):
         cases.insert(2, ("core, large tiles, int8", core_case(dem, model, {"precision": "int8"}), None))
     rows = []
-    for name, command, case_env in cases:
+    for name, command, case_env, *cells in cases:
         runs = [measure(command, case_env) for _ in range(args.repeat)]
-        rows.append({"mode": name, "cells": args.size ** 2, "seconds": statistics.median(r[0] for r in runs),
+        rows.append({"mode": name, "cells": cells[0] if cells else args.size ** 2,
+                     "seconds": statistics.median(r[0] for r in runs),
                      "peak_rss_mb": max(r[1] for r in runs), "runs": [r[0] for r in runs]})
         print(f"  {name}: {rows[-1]['seconds']:.2f} s", file=sys.stderr)
     if args.large:
