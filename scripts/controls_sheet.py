@@ -5,7 +5,7 @@
 controls.png: each tone control beside the network's own shading, on every DEM of
 ../shared/data/dems and the Interlaken Terrain Tiles DEM; water.png: the Interlaken lakes and the
 Kattegat sea from polygons of their flats (water_polygons), without and with WATER; preview.png: a
-preview EXTENT beside the same cells of the whole run.
+preview EXTENT beside the whole run; scale.png: one DEM at three MAP_SCALEs.
 """
 import argparse
 import os
@@ -21,7 +21,7 @@ from osgeo import gdal  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from relief_shading_plugin.core import ShadeOptions, shade_dem  # noqa: E402
-from relief_shading_plugin.core.model import shipped_models  # noqa: E402
+from relief_shading_plugin.core.model import model_for_map_scale, shipped_models  # noqa: E402
 from scripts.water_polygons import INTERLAKEN_LAKES, KATTEGAT_SEA, water_polygons  # noqa: E402
 
 gdal.UseExceptions()
@@ -34,9 +34,9 @@ CONTROLS = (("the network's own", {}), ("AERIAL_PERSPECTIVE 0.6", {"aerial_persp
             ("FLAT_DETAIL 1", {"flat_detail": 1.0}))
 
 
-def shaded(dem, folder, name, **options):
+def shaded(dem, folder, name, model=None, **options):
     path = os.path.join(folder, name + ".tif")
-    shade_dem(dem, path, shipped_models()["neural_swisstopo_smr100"], ShadeOptions(**options))
+    shade_dem(dem, path, model or shipped_models()["neural_swisstopo_smr100"], ShadeOptions(**options))
     return np.ma.masked_equal(gdal.Open(path).ReadAsArray(), 0)
 
 
@@ -73,6 +73,34 @@ def water(out, folder):
     plt.close(fig)
 
 
+def preview(out, folder):
+    dem = os.path.join(SHARED, "dems", "san_gabriel_mountains_30m.tif")
+    x0, cell, _, y0, _, _ = gdal.Open(dem).GetGeoTransform()
+    col, row, size = 420, 150, 300
+    extent = (x0 + col * cell, y0 - (row + size) * cell, x0 + (col + size) * cell, y0 - row * cell)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [2.3, 1]})
+    show(axes[0], shaded(dem, folder, "whole"), "the whole DEM (red: the preview's EXTENT)")
+    axes[0].add_patch(plt.Rectangle((col - 0.5, row - 0.5), size, size, fill=False, color="red", linewidth=1.5))
+    show(axes[1], shaded(dem, folder, "preview", extent=extent), f"EXTENT: {size} x {size} cells, the same pixels")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+def scale(out, folder):
+    """As the plugin does with MODEL left out: the network follows from the scale too."""
+    dem = os.path.join(SHARED, "dems", "mount_st_helens_volcano_30m.tif")
+    scales = (250000, 500000, 1000000)
+    fig, axes = plt.subplots(1, len(scales), figsize=(4 * len(scales), 5))
+    for ax, denominator in zip(axes, scales):
+        model = model_for_map_scale(shipped_models(), denominator)
+        show(ax, shaded(dem, folder, f"s{denominator}", model, map_scale=denominator),
+             f"MAP_SCALE {denominator:,}\n{os.path.basename(model)[:-5]}")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("out", nargs="?", default=os.path.join(ROOT, "docs"))
@@ -80,6 +108,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as folder:
         controls(os.path.join(args.out, "controls.png"), folder)
         water(os.path.join(args.out, "water.png"), folder)
+        preview(os.path.join(args.out, "preview.png"), folder)
+        scale(os.path.join(args.out, "scale.png"), folder)
 
 
 if __name__ == "__main__":

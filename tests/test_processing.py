@@ -34,8 +34,9 @@ def run(parameters, feedback=None):
     return processing.run("neuralhillshade:shade", parameters, feedback=feedback or QgsProcessingFeedback())
 
 
-NAMES = ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "BLEND",
-         "TILE_SIZE", "PRECISION", "OUTPUT"]
+NAMES = ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "MAP_SCALE",
+         "AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL", "WATER", "WATER_NODATA", "EXTENT", "BLEND",
+         "TILE_SIZE", "PRECISION", "DEVICE", "OUTPUT"]
 
 
 def test_algorithm_is_registered_with_help(provider):

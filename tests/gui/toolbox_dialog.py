@@ -32,7 +32,8 @@ dialog = AlgorithmDialog(algorithm, False, None)
 shown = {}
 for name, wrapper in dialog.mainWidget().wrappers.items():
     widget = wrapper.wrappedWidget()
-    shown[name] = [wrapper.wrappedLabel().text(), widget.text() if isinstance(widget, QAbstractSpinBox) else None]
+    # a check box is its own label
+    shown[name] = [(wrapper.wrappedLabel() or widget).text(), widget.text() if isinstance(widget, QAbstractSpinBox) else None]
 print("widgets:", json.dumps(shown))
 print("help:", json.dumps(dialog.findChild(QTextBrowser, "textShortHelp").toPlainText()))
 dialog.setParameters({"INPUT": sys.argv[1], "AZIMUTH": 135, "OUTPUT": sys.argv[2]})
