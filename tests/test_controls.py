@@ -241,3 +241,19 @@ def test_a_control_out_of_range_is_refused_by_name(helens, tmp_path, name, value
     with pytest.raises(ShadingError, match=name.upper()):
         shade_dem(helens, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(**{name: value}))
     assert not (tmp_path / "out.tif").exists()
+
+
+def test_a_sea_of_nodata_inside_water_polygons_comes_out_as_water(tmp_path):
+    """Where the DEM has no data at sea (as many coastal DEMs), WATER still gives the sea its tone."""
+    source = dem("kattegat_coast_lowland_3arcsec")
+    sea = water_polygons(source, str(tmp_path / "sea.gpkg"), **KATTEGAT_SEA)
+    z, dataset = read(source)
+    holes = str(tmp_path / "holes.tif")
+    gdal.Translate(holes, dataset, noData=-32768)
+    copy = gdal.Open(holes, gdal.GA_Update)
+    copy.GetRasterBand(1).WriteArray(np.where(z <= 0, -32768, z))
+    copy = None
+    plain, water = shaded(tmp_path, holes, "plain"), shaded(tmp_path, holes, "water", water=sea)
+    inside = shaded(tmp_path, source, "nodata", water=sea, water_nodata=True) == 0
+    assert (plain[inside] == 0).mean() > 0.9, "the sea is nodata without WATER"
+    assert np.all(water[inside] > 0) and np.std(water[inside]) <= 1.0
