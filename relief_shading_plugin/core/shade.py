@@ -562,6 +562,14 @@ def _describe_tone(options, tone, water):
             f"{min(tone.flat):.2f}-{max(tone.flat):.2f} stays as it is" + (" (water takes it)." if water else "."))
 
 
+def _cell_edge(position, outwards):
+    """The cell edge at `position` (in cells), rounded `outwards` (math.floor or math.ceil); a position
+    within a millionth of a cell of an edge is that edge (an extent copied from a grid's corners carries
+    the rounding of its arithmetic)."""
+    nearest = round(position)
+    return nearest if abs(position - nearest) < 1e-6 else outwards(position)
+
+
 def _extent_area(extent, grid):
     """The Window of the grid's cells that meet `extent` (x_min, y_min, x_max, y_max, in the grid's
     CRS); the whole grid for None."""
@@ -570,10 +578,10 @@ def _extent_area(extent, grid):
     x_min, y_min, x_max, y_max = extent
     if not (x_min < x_max and y_min < y_max):
         raise ShadingError(f"EXTENT {extent} is empty: give x min < x max and y min < y max, in the DEM's CRS.")
-    col0 = max(0, math.floor((x_min - grid.x0) / grid.cell_x))
-    col1 = min(grid.width, math.ceil((x_max - grid.x0) / grid.cell_x))
-    row0 = max(0, math.floor((grid.y0 - y_max) / grid.cell_y))
-    row1 = min(grid.height, math.ceil((grid.y0 - y_min) / grid.cell_y))
+    col0 = max(0, _cell_edge((x_min - grid.x0) / grid.cell_x, math.floor))
+    col1 = min(grid.width, _cell_edge((x_max - grid.x0) / grid.cell_x, math.ceil))
+    row0 = max(0, _cell_edge((grid.y0 - y_max) / grid.cell_y, math.floor))
+    row1 = min(grid.height, _cell_edge((grid.y0 - y_min) / grid.cell_y, math.ceil))
     if col0 >= col1 or row0 >= row1:
         bounds = ", ".join(f"{b:.6g}" for b in grid.bounds)
         raise ShadingError(f"EXTENT {', '.join(f'{e:.6g}' for e in extent)} does not meet the DEM, which covers "
