@@ -7,7 +7,7 @@ and the installation must finish. Then the DEM is loaded (tinted), the Processin
 neuralhillshade:shade is shown and grabbed, the algorithm runs with the dialog's defaults
 (processing.runAndLoadResults) and the main window is grabbed with the result above the DEM.
 FOLDER/report.json tells what was seen ("error" holds the traceback of a failure), the screenshots
-go to FOLDER (offer.png, dialog.png, canvas.png), and QGIS quits.
+go to FOLDER (offer.png, dialog.png, dialog_controls.png, canvas.png), and QGIS quits.
 """
 import json
 import os
@@ -18,9 +18,9 @@ import traceback
 import processing
 from qgis.core import (QgsApplication, QgsColorRampShader, QgsGradientColorRamp, QgsGradientStop, QgsProject,
                        QgsRasterShader, QgsSingleBandPseudoColorRenderer)
-from qgis.PyQt.QtCore import QTimer
+from qgis.PyQt.QtCore import QPoint, QTimer
 from qgis.PyQt.QtGui import QColor, QPainter
-from qgis.PyQt.QtWidgets import QApplication, QMessageBox, QProgressDialog
+from qgis.PyQt.QtWidgets import QApplication, QMessageBox, QProgressDialog, QScrollArea
 from qgis.utils import iface, plugins
 
 ALGORITHM = "neuralhillshade:shade"
@@ -99,6 +99,16 @@ def scenario():
                         "labels": [wrapper.wrappedLabel().text() for wrapper in wrappers.values()
                                    if wrapper.wrappedLabel() is not None]}
     save(dialog, "dialog.png")
+    # the cartographer's controls, further down the same panel
+    label = wrappers["MAP_SCALE"].wrappedLabel()
+    yield 0.5
+    panel = next(area for area in dialog.findChildren(QScrollArea)
+                 if area.widget().isAncestorOf(label) and area.verticalScrollBar().maximum() > 0)
+    scroll = panel.verticalScrollBar()
+    scroll.setValue(min(scroll.maximum(), label.mapTo(panel.widget(), QPoint(0, 0)).y()))
+    report["controls_scrolled_to"] = [scroll.value(), scroll.maximum()]
+    yield 0.5
+    save(dialog, "dialog_controls.png")
     dialog.close()
 
     results = processing.runAndLoadResults(ALGORITHM, {"INPUT": dem.id(), "OUTPUT": "TEMPORARY_OUTPUT"})
