@@ -13,6 +13,7 @@ from relief_shading_plugin.core.model import DEFAULT_MODEL, DEVICES, PRECISIONS,
 from relief_shading_plugin.core.raster_io import gdal_exceptions
 # a preview in one process reads and fills only the cells it needs, as shade_dem does
 from relief_shading_plugin.core.shade import _area_elevations, _scan_here, plan_shading, write_shading
+from relief_shading_plugin.core.tone import LIMITS as TONE_LIMITS
 
 from .cog import mosaic, write_cog
 
@@ -40,6 +41,19 @@ examples:
 exit status: 0 shaded, 1 failed, 2 bad input or options, 130 cancelled; a run that does not
 finish leaves no OUTPUT."""
 
+TONE_HELP = {   # the core's tone controls (tone.LIMITS), in a map maker's words
+    "aerial_perspective": ("AMOUNT", "contrast that rises with elevation, crisp peaks above hazy valleys as in "
+                           "Swiss relief: at 1 twice the contrast on the highest ground and half on the lowest; "
+                           "below 0 the reverse, soft summits above crisp lowlands (default: 0, none)"),
+    "contrast": ("FACTOR", "spread the tones away from the grey the network gives flat land, which stays as it "
+                 "is: 1.5 gives bolder slopes, 0.7 a quieter relief under a busy map (default: 1, unchanged)"),
+    "brightness": ("AMOUNT", "lighter (above 0) or darker middle tones, along a curve that keeps the darkest "
+                   "shadows black and white white (default: 0, unchanged)"),
+    "flat_detail": ("AMOUNT", "how much of an analytic shading's detail to bring into plains and gentle slopes "
+                    "(full up to 2 degrees, none from 10), where the network smooths most: terraces, dykes, "
+                    "river banks of a metre or two (default: 0, none)"),
+}
+
 # the core names the options as the Processing algorithm does; its messages name them as here
 OPTION_NAMES = {"K_MIN": "--k-min", "K_MAX": "--k-max", "Z_MIN": "--z-min", "Z_MAX": "--z-max",
                 "CELL_SIZE": "--cell-size", "BLEND": "--blend", "AERIAL_PERSPECTIVE": "--aerial-perspective",
@@ -54,7 +68,7 @@ def _number(text, low=None, high=None, whole=False):
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a {'whole ' if whole else ''}number") from None
     if (low is not None and value < low) or (high is not None and value > high):
-        span = f"from {low} to {high}" if high is not None else f"at least {low}"
+        span = f"from {low:g} to {high:g}" if high is not None else f"at least {low:g}"
         raise argparse.ArgumentTypeError(f"{text} is out of range: give {span}")
     return value
 
@@ -125,18 +139,10 @@ def parser():
                          "those of the whole shading there; OUTPUT covers just that rectangle")
     tone = p.add_argument_group("tone", "  Adjust the network's shading to your map; each leaves it as it is by "
                                 "default.")
-    tone.add_argument("--aerial-perspective", type=_between(-1, 1), metavar="AMOUNT", help="-1 to 1: contrast that "
-                      "rises with elevation, crisp peaks above hazy valleys as in Swiss relief (e.g. 0.5); below "
-                      "0 the reverse, soft summits above crisp lowlands (default: 0, none)")
-    tone.add_argument("--contrast", type=_between(0.1, 10), metavar="FACTOR", help="0.1 to 10: spread the tones "
-                      "away from the grey of flat land, which stays as it is: 1.5 gives bolder slopes, 0.7 a "
-                      "quieter relief under a busy map (default: 1, unchanged)")
-    tone.add_argument("--brightness", type=_between(-1, 1), metavar="AMOUNT", help="-1 to 1: lighter (above 0) or "
-                      "darker middle tones, along a curve that keeps the darkest shadows black and white white "
-                      "(default: 0, unchanged)")
-    tone.add_argument("--flat-detail", type=_between(0, 1), metavar="AMOUNT", help="0 to 1: how much analytic "
-                      "detail to bring into gentle slopes and plains, where the network generalises most "
-                      "(terraces, dykes, low hills); 1 the most (default: 0, none)")
+    for name, (low, high) in TONE_LIMITS.items():
+        metavar, text = TONE_HELP[name]
+        tone.add_argument(f"--{name.replace('_', '-')}", type=_between(low, high), metavar=metavar,
+                          help=f"{low:g} to {high:g}: {text}")
     water = p.add_argument_group("water")
     water.add_argument("--water", metavar="FILE", help="lakes and sea as polygons, in any vector file GDAL reads "
                        "(GeoPackage, shapefile, GeoJSON, ...) and any CRS: water shades as one even tone, without "

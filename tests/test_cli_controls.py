@@ -136,9 +136,7 @@ def _extent(geotransform, col, row, width, height, inset=0.0):
     ([], (0, 0, 257, 400), 0.0),                     # at the raster's corner and edges
     ([], (333, 111, 201, 150), 0.3),                 # inside cells: the cells it meets
     (["--cell-size", "45", "--azimuth", "100"], (80, 40, 200, 150), 0.3),   # resampled cells, the light turned
-    pytest.param(["--cell-size", "45"], (80, 40, 200, 150), 0.0, marks=pytest.mark.xfail(
-        strict=True, reason="the core's extent: edges read off the grid, 39.99999999999546 cells down, meet one "
-        "row more")),
+    (["--cell-size", "45"], (80, 40, 200, 150), 0.0),   # edges read off the grid: 39.99999999999546 cells down
     (["--aerial-perspective", "0.5", "--contrast", "1.5"], (200, 100, 250, 180), 0.0),
 ], ids=["on-cell-edges", "at-the-corner", "inside-cells", "resampled-turned", "resampled-on-cell-edges", "toned"])
 def test_an_extent_is_those_cells_of_the_whole_shading(piece, tmp_path, options, cells, inset):
@@ -241,7 +239,7 @@ def test_an_extent_and_water_on_a_cluster(cluster, terrain, tmp_path, water):
     hole, left empty); with water, whose mask the workers read from the run's folder."""
     dataset = gdal.Open(terrain)
     cells = (1300, 650, 550, 350)
-    extent = _extent(dataset.GetGeoTransform(), *cells, inset=0.3)
+    extent = _extent(dataset.GetGeoTransform(), *cells)
     options = {"extent": extent, "azimuth": 250.0}
     if water:
         options["water"] = write_water(tmp_path / "water.gpkg", terrain, [(1250, 600, 300, 150), (1700, 640, 80, 40)])
