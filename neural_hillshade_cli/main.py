@@ -56,10 +56,10 @@ TONE_HELP = {   # the core's tone controls (tone.LIMITS), in a map maker's words
 
 # the core names the options as the Processing algorithm does; its messages name them as here
 OPTION_NAMES = {"K_MIN": "--k-min", "K_MAX": "--k-max", "Z_MIN": "--z-min", "Z_MAX": "--z-max",
-                "CELL_SIZE": "--cell-size", "BLEND": "--blend", "AERIAL_PERSPECTIVE": "--aerial-perspective",
-                "CONTRAST": "--contrast", "BRIGHTNESS": "--brightness", "FLAT_DETAIL": "--flat-detail",
-                "WATER_LAYER": "--water-layer", "WATER_NODATA": "--water-nodata", "WATER": "--water",
-                "EXTENT": "--extent", "MAP_SCALE": "--map-scale", "DEVICE": "--device"}
+                "CELL_SIZE": "--cell-size", "BLEND": "--blend", "MODEL": "--model", "MAP_SCALE": "--map-scale",
+                "EXTENT": "--extent", "DEVICE": "--device", "WATER": "--water", "WATER_LAYER": "--water-layer",
+                "WATER_NODATA": "--water-nodata",
+                **{name.upper(): f"--{name.replace('_', '-')}" for name in TONE_LIMITS}}
 
 
 def _number(text, low=None, high=None, whole=False):
@@ -188,11 +188,11 @@ class TerminalReport(Report):
 
     def info(self, message):
         self.end_bar()
-        print(message, file=self.stream, flush=True)
+        print(_as_options(message), file=self.stream, flush=True)
 
     def warning(self, message):
         self.end_bar()
-        print(f"warning: {message}", file=sys.stderr, flush=True)
+        print(f"warning: {_as_options(message)}", file=sys.stderr, flush=True)
 
     def progress(self, fraction):
         if self.shown is not None and fraction < self.shown:   # a new stage starts from nothing
@@ -298,11 +298,15 @@ def shade(args, report):
                 f"{time.perf_counter() - writing:.1f} s: wrote {output}.")
 
 
-def _one_line(error):
-    text = " ".join(str(error).split()) or type(error).__name__
+def _as_options(text):
+    """A message of the core with the algorithm's parameter names written as this command's options."""
     for name, option in OPTION_NAMES.items():
         text = re.sub(rf"\b{name}\b", option, text)
     return text
+
+
+def _one_line(error):
+    return _as_options(" ".join(str(error).split()) or type(error).__name__)
 
 
 def main(argv=None):

@@ -91,6 +91,7 @@ def test_each_tone_control_reaches_the_core(piece, out_dir, tmp_path, default_sh
     assert done.returncode == 0, done.stderr
     assert_same_shading(out_dir / "out.tif", core(piece, tmp_path, **options))
     assert not np.array_equal(gdal.Open(str(out_dir / "out.tif")).ReadAsArray(), default_shading)
+    assert "Tone: --" in done.stdout and "_" not in done.stdout.split("Tone: ")[1].split(";")[0]   # options' names
 
 
 @pytest.mark.parametrize("options", [{"water_layer": "lakes"}, {"water_layer": "fields"},
@@ -154,6 +155,7 @@ def test_an_extent_is_those_cells_of_the_whole_shading(piece, tmp_path, options,
 def test_the_map_scale_chooses_the_cells_and_the_network(piece, out_dir, tmp_path):
     done = cli("--map-scale", "500000", piece, out_dir / "out.tif")
     assert done.returncode == 0, done.stderr
+    assert "--map-scale 1:500,000 asks for cells of 50 m" in done.stdout
     network = model_for_map_scale(shipped_models(), 500000)
     assert_same_shading(out_dir / "out.tif", core(piece, tmp_path, network, map_scale=500000.0))
     metadata = gdal.Open(str(out_dir / "out.tif")).GetMetadata()
