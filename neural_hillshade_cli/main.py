@@ -162,8 +162,9 @@ def parser():
                           "version where there is one and the processor is fast at it; float always the full "
                           "model (default: auto)")
     advanced.add_argument("--device", choices=DEVICES, default="auto", help="where the network runs: auto on a "
-                          "GPU where onnxruntime-gpu finds one (CUDA), else on the processor; gpu insists on the "
-                          "GPU and stops when there is none; cpu always on the processor (default: auto)")
+                          "GPU where onnxruntime has one (NVIDIA's CUDA with onnxruntime-gpu, DirectML, Core ML), "
+                          "else on the processor; gpu insists on the GPU and stops when there is none; cpu always "
+                          "on the processor; on a cluster, each worker's (default: auto)")
     cluster = p.add_argument_group("beyond one machine", "  The DEM, the model and the folder of OUTPUT must be at the "
                                    "same paths on every worker\n  (a shared file system; the DEM may also be a GDAL "
                                    "network path).\n  The result is the same, cell for cell, as in one process.")
