@@ -12,7 +12,7 @@ from relief_shading_plugin.core import Report, ShadeOptions, ShadingError
 from relief_shading_plugin.core.model import DEFAULT_MODEL, DEVICES, PRECISIONS, model_for_map_scale, shipped_models
 from relief_shading_plugin.core.raster_io import gdal_exceptions
 # a preview in one process reads and fills only the cells it needs, as shade_dem does
-from relief_shading_plugin.core.shade import _area_elevations, _scan_here, plan_shading, write_shading
+from relief_shading_plugin.core.shade import plan_here, plan_shading, write_shading
 from relief_shading_plugin.core.tone import LIMITS as TONE_LIMITS
 
 from .cog import mosaic, write_cog
@@ -283,10 +283,7 @@ def shade(args, report):
                     plan, _, _ = plan_shading(dem, output, model, _options(args), report, folder, scan=run.scan)
                     source = mosaic(plan, run.shade(plan, folder), os.path.join(folder, "blocks.vrt"))
             else:
-                scan = _scan_here if args.extent else None
-                plan, network, elevations = plan_shading(dem, output, model, _options(args), report, folder, scan)
-                if scan:
-                    elevations = _area_elevations(plan, plan.all_windows, folder)
+                plan, network, elevations = plan_here(dem, output, model, _options(args), report, folder)
                 source, tiles = write_shading(plan, network, elevations, plan.all_windows,
                                               os.path.join(folder, "shading.tif"), plan.area, report)
                 report.info(f"Shaded {tiles} tiles in {time.perf_counter() - started:.1f} s.")

@@ -56,12 +56,14 @@ def gpu_package_hint(system=None):
     system = system or platform.system()
     if system == "Darwin":
         return ("onnxruntime's own macOS build brings Core ML: install the onnxruntime package from PyPI "
-                "(pip install onnxruntime) in QGIS's Python, on macOS 11 or later")
+                "(pip install onnxruntime) in the Python that runs Neural Hillshade (QGIS's, or the command "
+                "line's), on macOS 11 or later")
     if system == "Windows":
         return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) or onnxruntime-directml (any "
-                "DirectX 12 GPU) in place of onnxruntime in QGIS's Python")
-    return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) in place of onnxruntime in QGIS's "
-            "Python")
+                "DirectX 12 GPU) in place of onnxruntime in the Python that runs Neural Hillshade (QGIS's, or the "
+                "command line's)")
+    return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) in place of onnxruntime in the Python "
+            "that runs Neural Hillshade (QGIS's, or the command line's)")
 
 
 def execution_providers(available, device="auto"):

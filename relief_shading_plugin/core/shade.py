@@ -626,16 +626,22 @@ def _scan_here(source, band, height, width):
     return scan_area(gdal.Open(source), band, Window(0, 0, height, width))
 
 
+def plan_here(input_path, output_path, model_path, options, report, workdir):
+    """plan_shading for a run that this process shades (see write_shading): the elevations of the
+    whole raster, or for a preview (an extent) of only the cells its tiles need, filled there."""
+    scan = _scan_here if options.extent is not None else None
+    plan, model, elevations = plan_shading(input_path, output_path, model_path, options, report, workdir, scan)
+    if scan is not None:
+        elevations = _area_elevations(plan, plan.all_windows, workdir)
+    return plan, model, elevations
+
+
 def shade_dem(input_path, output_path, model_path, options=None, report=None):
     """Shade band `options.band` of a DEM into an 8-bit GeoTIFF; returns a ShadeResult."""
     options, report = options or ShadeOptions(), report or Report()
     started = time.perf_counter()
     with gdal_exceptions(), tempfile.TemporaryDirectory(prefix="neural_hillshade_") as workdir:
-        # a preview reads and fills only the cells its tiles need
-        scan = _scan_here if options.extent is not None else None
-        plan, model, elevations = plan_shading(input_path, output_path, model_path, options, report, workdir, scan)
-        if scan is not None:
-            elevations = _area_elevations(plan, plan.all_windows, workdir)
+        plan, model, elevations = plan_here(input_path, output_path, model_path, options, report, workdir)
         path, tile_count = write_shading(plan, model, elevations, plan.all_windows, output_path, plan.area, report)
     seconds = time.perf_counter() - started
     report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s; wrote {path}.")
