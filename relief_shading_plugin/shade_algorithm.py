@@ -12,7 +12,8 @@ from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessing, QgsProcessin
 from qgis.PyQt.QtGui import QIcon, QPainter
 
 from .core import Cancelled, Report, ShadeOptions, ShadingError, shade_dem
-from .core.model import PRECISIONS, model_for_map_scale, shipped_models
+from .core.model import DEVICES, PRECISIONS, model_for_map_scale, shipped_models
+from .core.tone import LIMITS
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
 
@@ -28,7 +29,6 @@ POLYGONS = (Qgis.ProcessingSourceType.VectorPolygon if hasattr(Qgis, "Processing
 # formats whose file (and layer name) the core's OGR reads as they are; any other layer (a memory
 # layer, a web service, a selection) is first written to a temporary GeoPackage
 WATER_FORMATS = ["gpkg", "shp"]
-DEVICES = ("auto", "cpu", "gpu")
 
 # the light every shipped network was trained with (upper left, the cartographic convention); the
 # Toolbox shows it for AZIMUTH, while an AZIMUTH left out or NULL takes the light of the model itself
@@ -77,8 +77,8 @@ PARAMETERS = (
     ("CELL_SIZE", "Cell size (metres)",
      "Resamples the elevation model to cells of this size before shading; the result has these cells. "
      "Coarser cells remove small landforms: the network then generalises as for a smaller map scale (e.g. "
-     "50 m for 1:250,000). Empty: the layer's own cells (geographic layers are resampled to cells square "
-     "on the ground). At most 4 times finer than the layer's own cells (finer cells add no terrain, only "
+     "25 m for 1:250,000, or give the map scale below). Empty: the layer's own cells (geographic layers "
+     "are resampled to cells square on the ground). At most 4 times finer than the layer's own cells (finer cells add no terrain, only "
      "work); stay within 10 times the network's training cell size."),
     ("MAP_SCALE", "Map scale (denominator, e.g. 250000)",
      "The scale of the map the shading is for, e.g. 250000 for 1:250,000. With the cell size empty, it "
@@ -237,10 +237,7 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
                 _optional_number("Z_MAX"),
                 _optional_number("CELL_SIZE"),
                 _optional_number("MAP_SCALE", 1000),
-                _optional_number("AERIAL_PERSPECTIVE", -1, 1),
-                _optional_number("CONTRAST", 0.1, 10),
-                _optional_number("BRIGHTNESS", -1, 1),
-                _optional_number("FLAT_DETAIL", 0, 1),
+                *(_optional_number(name.upper(), *LIMITS[name]) for name in LIMITS),
                 QgsProcessingParameterFeatureSource("WATER", LABELS["WATER"], [POLYGONS], optional=True),
                 QgsProcessingParameterBoolean("WATER_NODATA", LABELS["WATER_NODATA"], False),
                 QgsProcessingParameterExtent("EXTENT", LABELS["EXTENT"], optional=True),
@@ -258,7 +255,7 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
     def checkParameterValues(self, parameters, context):  # noqa: N802
         # NULL (a script's qgis.core.NULL, an empty attribute) means not set, as a value left out does; QGIS
         # 3.22 reads it as 0, below the minimum of CONTRAST and MAP_SCALE, and as no choice of MODEL
-        given = {name: value for name, value in parameters.items() if value not in (None,)}
+        given = {name: value for name, value in parameters.items() if value not in (None,)}   # NULL == None
         return super().checkParameterValues(given, context)
 
     def _model_path(self, parameters, context, map_scale, feedback):
