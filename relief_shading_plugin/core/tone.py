@@ -104,9 +104,11 @@ class Tone:
         return shading.astype(np.float32)
 
     def lowland_detail(self, z):
-        """Analytic shading's departure from its tone of flat land, on gentle slopes only."""
-        p, q = horn_gradients(z, self.cell_m)
-        slope = np.degrees(np.arctan(np.hypot(p, q)))
+        """Analytic shading's departure from its tone of flat land, on gentle slopes only (in float32:
+        a tenth of a millimetre of elevation is plenty for a slope)."""
+        p, q = horn_gradients(z.astype(np.float32), np.float32(self.cell_m))
+        rise = np.hypot(p, q)   # tan(slope): the fade's bounds as tangents spare an arctan per cell
+        fade = smoothstep(rise, math.tan(math.radians(GENTLE)), math.tan(math.radians(STEEP)))
+        weight = self.flat_detail * (1 - fade)
         analytic = lambert(p * DETAIL_EXAGGERATION, q * DETAIL_EXAGGERATION, self.azimuth, DETAIL_ALTITUDE)
-        weight = self.flat_detail * (1 - smoothstep(slope, GENTLE, STEEP))
         return (weight * (analytic - math.sin(math.radians(DETAIL_ALTITUDE)))).astype(np.float32)
