@@ -11,7 +11,7 @@ from scipy import ndimage
 
 from rasters import ROOT, dem, read
 from recorder import Recorder
-from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
+from relief_shading_plugin.core import Cancelled, ShadeOptions, ShadingError, shade_dem
 from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers, load_model,
                                               model_for_map_scale, shipped_models)
 from relief_shading_plugin.core.scale import cell_size_for_scale
@@ -257,3 +257,15 @@ def test_a_sea_of_nodata_inside_water_polygons_comes_out_as_water(tmp_path):
     inside = shaded(tmp_path, source, "nodata", water=sea, water_nodata=True) == 0
     assert (plain[inside] == 0).mean() > 0.9, "the sea is nodata without WATER"
     assert np.all(water[inside] > 0) and np.std(water[inside]) <= 1.0
+
+
+def test_the_water_scan_of_a_whole_dem_can_be_cancelled(lakes, tmp_path):
+    class Stop(Recorder):
+        def cancelled(self):
+            return True
+
+    log = Stop()
+    with pytest.raises(Cancelled):
+        shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(water=lakes), log)
+    assert not any(message.startswith(("Water: ", "Shading ")) for message in log.infos), "stopped while planning"
+    assert os.listdir(tmp_path) == []

@@ -20,7 +20,7 @@ from typing import Optional
 import numpy as np
 from osgeo import gdal
 
-from .errors import ShadingError
+from .errors import Cancelled, ShadingError
 from .grid import Grid, ground_cells, metres_per_cell, native_grid, shading_grid
 from .model import load_model, model_file
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range, normalise_elevation
@@ -57,10 +57,6 @@ class Report:
 
     def cancelled(self):
         return False
-
-
-class Cancelled(Exception):
-    """The user stopped the run; nothing was written."""
 
 
 @dataclass
@@ -543,7 +539,7 @@ def plan_shading(input_path, output_path, model_path, options, report, workdir, 
 
 def _water(options, grid, projection, elevations, workdir, report):
     water = water_bodies(options.water, options.water_layer, options.water_nodata, grid, projection, elevations,
-                         workdir)
+                         workdir, report.cancelled)
     if water is None:
         report.warning(f"No polygon of WATER {options.water} lies on the DEM: nothing is shaded as water. Check "
                        "that the polygons cover the DEM's area.")

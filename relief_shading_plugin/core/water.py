@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from osgeo import gdal, ogr, osr
 
-from .errors import ShadingError
+from .errors import Cancelled, ShadingError
 from .raster_io import CHUNK_ROWS
 
 SHORE_PERCENTILE = 10   # of the elevations of the land cells along a body's edge: its water level
@@ -101,12 +101,15 @@ def _on_grid(layer, projection):
     return memory, numbered, count
 
 
-def _shore_levels(mask_band, elevations, count):
+def _shore_levels(mask_band, elevations, count, cancelled):
     """The SHORE_PERCENTILE of the elevations of land cells next to each body (4 neighbours); a body
-    without shore in the raster takes that percentile of its own cells."""
+    without shore in the raster takes that percentile of its own cells. A pass over the whole raster,
+    so `cancelled()` is asked at every chunk of rows."""
     bodies, heights, inside_bodies, inside_heights = [], [], [], []
     height, width = elevations.height, elevations.width
     for row in range(0, height, CHUNK_ROWS):
+        if cancelled():
+            raise Cancelled()
         top, bottom = max(0, row - 1), min(height, row + CHUNK_ROWS + 1)
         ids = np.pad(mask_band.ReadAsArray(0, top, width, bottom - top), 1)
         values, valid = elevations.band_values(top, 0, bottom - top, width)
@@ -130,7 +133,7 @@ def _shore_levels(mask_band, elevations, count):
     return np.where(np.isnan(levels), elevations.z_min, levels)
 
 
-def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir):
+def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir, cancelled=lambda: False):
     """Burn the polygons of `path` onto `grid` and find each body's level; None where no polygon
     meets the raster. `elevations` (raster_io.Elevations) gives the DEM's cells on the grid."""
     source, layer = _layer(path, layer_name)
@@ -147,6 +150,6 @@ def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir
     stats = band.ComputeRasterMinMax(False) if count else (0, 0)
     if stats[1] <= 0:
         return None
-    levels = _shore_levels(band, elevations, count)
+    levels = _shore_levels(band, elevations, count, cancelled)
     band = mask = None
     return Water(mask_path, levels, nodata)
