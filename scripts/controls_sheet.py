@@ -21,7 +21,7 @@ from osgeo import gdal  # noqa: E402
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from relief_shading_plugin.core import ShadeOptions, shade_dem  # noqa: E402
-from relief_shading_plugin.core.model import model_for_map_scale, shipped_models  # noqa: E402
+from relief_shading_plugin.core.model import load_model, model_for_map_scale, shipped_models  # noqa: E402
 from scripts.water_polygons import INTERLAKEN_LAKES, KATTEGAT_SEA, water_polygons  # noqa: E402
 
 gdal.UseExceptions()
@@ -40,6 +40,17 @@ def shaded(dem, folder, name, model=None, **options):
     return np.ma.masked_equal(gdal.Open(path).ReadAsArray(), 0)
 
 
+def save(fig, out):
+    """The figure with the attribution its data asks for (the network's training data; the DEMs')."""
+    attribution = load_model(shipped_models()["neural_swisstopo_smr100"]).info.attribution
+    fig.text(0.5, 0.003, f"Network trained on data: {attribution}. DEMs: SRTM, USGS, ASTER GDEM; Interlaken: "
+             "Terrain Tiles (as above), see ../shared/data/README.md", ha="center", va="bottom", fontsize=6.5,
+             wrap=True)
+    fig.tight_layout(rect=(0, 0.03, 1, 1))
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
 def show(ax, image, title):
     ax.imshow(image, cmap="gray", vmin=1, vmax=255, interpolation="lanczos")
     ax.set_title(title, fontsize=8)
@@ -52,9 +63,7 @@ def controls(out, folder):
         for column, (title, options) in enumerate(CONTROLS):
             image = shaded(dem, folder, f"{row}_{column}", **options)
             show(axes[row, column], image, (os.path.basename(dem)[:-4] + "\n" if column == 0 else "") + title)
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def water(out, folder):
@@ -68,9 +77,7 @@ def water(out, folder):
         show(axes[row, 1], shaded(dem, folder, f"w{row}b", water=polygons), "WATER: one even tone")
         show(axes[row, 2], shaded(dem, folder, f"w{row}c", water=polygons, water_nodata=True),
              "WATER as no data (transparent)")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def preview(out, folder):
@@ -82,9 +89,7 @@ def preview(out, folder):
     show(axes[0], shaded(dem, folder, "whole"), "the whole DEM (red: the preview's EXTENT)")
     axes[0].add_patch(plt.Rectangle((col - 0.5, row - 0.5), size, size, fill=False, color="red", linewidth=1.5))
     show(axes[1], shaded(dem, folder, "preview", extent=extent), f"EXTENT: {size} x {size} cells, the same pixels")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def scale(out, folder):
@@ -96,9 +101,7 @@ def scale(out, folder):
         model = model_for_map_scale(shipped_models(), denominator)
         show(ax, shaded(dem, folder, f"s{denominator}", model, map_scale=denominator),
              f"MAP_SCALE {denominator:,}\n{os.path.basename(model)[:-5]}")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    save(fig, out)
 
 
 def main(argv=None):
