@@ -269,3 +269,37 @@ def test_the_water_scan_of_a_whole_dem_can_be_cancelled(lakes, tmp_path):
         shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(water=lakes), log)
     assert not any(message.startswith(("Water: ", "Shading ")) for message in log.infos), "stopped while planning"
     assert os.listdir(tmp_path) == []
+
+
+def box(x_min, x_max, y_min, y_max):
+    ring = ogr.Geometry(ogr.wkbLinearRing)
+    for x, y in ((x_min, y_min), (x_max, y_min), (x_max, y_max), (x_min, y_max), (x_min, y_min)):
+        ring.AddPoint_2D(x, y)
+    polygon = ogr.Geometry(ogr.wkbPolygon)
+    polygon.AddGeometry(ring)
+    return polygon
+
+
+def test_a_lake_drawn_in_two_pieces_is_one_body(lakes, tmp_path):
+    """Lake Thun cut in two features along a line: one level, so the same shading as the whole lake."""
+    source = ogr.Open(lakes)
+    layer = source.GetLayer(0)
+    shapes = [feature.GetGeometryRef().Clone() for feature in layer]
+    lake = max(shapes, key=lambda shape: shape.GetArea())
+    x_min, x_max, y_min, y_max = lake.GetEnvelope()
+    middle = (x_min + x_max) / 2
+    halves = [lake.Intersection(box(x_min - 1, middle, y_min - 1, y_max + 1)),
+              lake.Intersection(box(middle, x_max + 1, y_min - 1, y_max + 1))]
+    assert all(half.GetArea() > 0.2 * lake.GetArea() for half in halves)
+    pieces = str(tmp_path / "pieces.gpkg")
+    out = ogr.GetDriverByName("GPKG").CreateDataSource(pieces)
+    written = out.CreateLayer("water", layer.GetSpatialRef(), ogr.wkbMultiPolygon)
+    for shape in [s for s in shapes if s is not lake] + halves:
+        feature = ogr.Feature(written.GetLayerDefn())
+        feature.SetGeometry(ogr.ForceToMultiPolygon(shape))
+        written.CreateFeature(feature)
+    out = None
+    log = Recorder()
+    split = shaded(tmp_path, INTERLAKEN, "split", log, water=pieces)
+    assert np.array_equal(split, shaded(tmp_path, INTERLAKEN, "whole", water=lakes))
+    assert any(message.startswith(f"Water: {len(shapes)} bodies") for message in log.infos)

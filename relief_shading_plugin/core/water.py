@@ -1,7 +1,7 @@
 """Water: lakes and sea from polygons, flattened before shading and drawn as one even tone.
 
-The polygons are burnt onto the shading grid once (a raster of water-body numbers in the run's
-folder); each body's surface is a low percentile of the elevations along its shore, so that a lake
+The polygons are merged where they touch and burnt onto the shading grid once (a raster of
+water-body numbers in the run's folder); each body's surface is a low percentile of the elevations along its shore, so that a lake
 drawn a little too large or too small still gets its own level. Cells inside read as that level,
 so the network draws flat water and calm shores.
 """
@@ -68,8 +68,37 @@ def _layer(path, layer_name):
     return source, layer
 
 
+def _polygons(geometry):
+    """The polygons a geometry is made of (parts of multi-polygons and collections), as copies: a part
+    is only a reference into its parent, gone with it."""
+    kind = ogr.GT_Flatten(geometry.GetGeometryType())
+    if kind == ogr.wkbPolygon:
+        return [geometry.Clone()]
+    if kind in (ogr.wkbMultiPolygon, ogr.wkbGeometryCollection):
+        return [polygon for i in range(geometry.GetGeometryCount()) for polygon in _polygons(geometry.GetGeometryRef(i))]
+    return []
+
+
+def _bodies(layer, transform):
+    """The water bodies: the layer's polygons in the DEM's CRS, merged where they touch or overlap, so
+    that a lake drawn in several pieces is one body with one level."""
+    pieces = ogr.Geometry(ogr.wkbMultiPolygon)
+    for feature in layer:
+        geometry = feature.GetGeometryRef()
+        if geometry is None or geometry.IsEmpty():
+            continue
+        geometry = geometry.GetLinearGeometry() if geometry.HasCurveGeometry() else geometry.Clone()
+        if transform is not None:
+            geometry.Transform(transform)
+        if not geometry.IsValid():
+            geometry = geometry.MakeValid()
+        for polygon in _polygons(geometry):
+            pieces.AddGeometry(polygon)
+    return _polygons(pieces.UnionCascaded()) if pieces.GetGeometryCount() else []
+
+
 def _on_grid(layer, projection):
-    """The polygons in the DEM's CRS, numbered 1, 2, ... in a memory layer."""
+    """The water bodies in the DEM's CRS, numbered 1, 2, ... in a memory layer."""
     target = None
     if projection:
         target = osr.SpatialReference()
@@ -83,22 +112,15 @@ def _on_grid(layer, projection):
         if not source_srs.IsSame(target):
             transform = osr.CoordinateTransformation(source_srs, target)
     memory = ogr.GetDriverByName("Memory").CreateDataSource("water")
-    numbered = memory.CreateLayer("water", target, ogr.wkbMultiPolygon)
+    numbered = memory.CreateLayer("water", target, ogr.wkbPolygon)
     numbered.CreateField(ogr.FieldDefn("body", ogr.OFTInteger))
-    count = 0
-    for feature in layer:
-        geometry = feature.GetGeometryRef()
-        if geometry is None or geometry.IsEmpty():
-            continue
-        geometry = geometry.Clone()
-        if transform is not None:
-            geometry.Transform(transform)
-        count += 1
-        numbered_feature = ogr.Feature(numbered.GetLayerDefn())
-        numbered_feature.SetField("body", count)
-        numbered_feature.SetGeometry(geometry)
-        numbered.CreateFeature(numbered_feature)
-    return memory, numbered, count
+    bodies = _bodies(layer, transform)
+    for number, body in enumerate(bodies, 1):
+        feature = ogr.Feature(numbered.GetLayerDefn())
+        feature.SetField("body", number)
+        feature.SetGeometry(body)
+        numbered.CreateFeature(feature)
+    return memory, numbered, len(bodies)
 
 
 def _shore_levels(mask_band, elevations, count, cancelled):
