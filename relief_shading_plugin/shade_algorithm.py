@@ -85,7 +85,8 @@ PARAMETERS = (
      "sets the cells to 0.1 mm on the map (25 m at 1:250,000, never finer than the layer's own cells), so "
      "the network generalises for that scale; the log says which cells it chose. From qgis_process or a "
      "script without MODEL, it also picks the shipped network trained on the cells nearest that scale; "
-     "a shading model chosen in the dialog stays."),
+     "a shading model chosen in the dialog stays, and the log says when another shipped network fits the "
+     "scale better."),
     ("AERIAL_PERSPECTIVE", "Aerial perspective (-1 to 1)",
      "Contrast that changes with elevation, as distance softens a view from above: above 0 peaks and "
      "ridges stay crisp while valleys recede into soft grey; below 0 the reverse, lowlands crisp and "
@@ -265,12 +266,17 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         if not self.models:
             raise QgsProcessingException("No model is installed in the plugin's models folder; choose a "
                                          "custom model file.")
-        if map_scale is not None and parameters.get("MODEL") in (None, ""):   # absent or NULL: the scale chooses
-            path = model_for_map_scale(self.models, map_scale)
+        fitting = model_for_map_scale(self.models, map_scale) if map_scale is not None else None
+        fitting_name = fitting and os.path.basename(fitting)[:-len(".onnx")]
+        if fitting and parameters.get("MODEL") in (None, ""):   # absent or NULL: the scale chooses
             feedback.pushInfo(f"MODEL left out: for MAP_SCALE 1:{map_scale:,.0f}, the shipped network trained on "
-                              f"the cells nearest that scale, {os.path.basename(path)[:-len('.onnx')]}.")
-            return path
-        return self.models[self.parameterAsEnumString(parameters, "MODEL", context)]
+                              f"the cells nearest that scale, {fitting_name}.")
+            return fitting
+        name = self.parameterAsEnumString(parameters, "MODEL", context)
+        if fitting and fitting_name != name and name != "analytic_lambert":   # the dialog always names a model
+            feedback.pushInfo(f"For MAP_SCALE 1:{map_scale:,.0f} the shipped network {fitting_name}, trained on the "
+                              "cells nearest that scale, fits better: choose it as the shading model.")
+        return self.models[name]
 
     def _water(self, parameters, context, feedback):
         """(file, layer name or None) of the water polygons that OGR reads, or (None, None)."""

@@ -369,6 +369,16 @@ def test_a_given_model_wins_over_the_map_scale(provider, volcano, tmp_path, give
     assert metadata(output)["NEURAL_HILLSHADE_MODEL_FILE"] == expected + ".onnx"
 
 
+@pytest.mark.parametrize("model, hinted", [("neural_swisstopo_smr100", True), ("neural_swisstopo_smr100_25m", False)])
+def test_a_model_that_does_not_fit_the_map_scale_is_named_in_the_log(provider, volcano, tmp_path, model,  # noqa: F811
+                                                                     hinted):
+    """The dialog always hands over a MODEL: the log says when another shipped network fits the scale."""
+    feedback = Log()
+    run({"INPUT": volcano, "MAP_SCALE": 250000, "MODEL": model, "OUTPUT": str(tmp_path / "out.tif")}, feedback)
+    hint = "the shipped network neural_swisstopo_smr100_25m, trained on the cells nearest that scale, fits better"
+    assert any(hint in line for line in feedback.lines) == hinted, feedback.lines
+
+
 def _has_gpu():
     import onnxruntime
     from relief_shading_plugin.core.model import GPU_PROVIDERS
