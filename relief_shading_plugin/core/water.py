@@ -1,8 +1,9 @@
 """Water: lakes and sea from polygons, flattened before shading and drawn as one even tone.
 
 The polygons are merged where they touch and burnt onto the shading grid once (a raster of
-water-body numbers in the run's folder); each body's surface is a low percentile of the elevations along its shore, so that a lake
-drawn a little too large or too small still gets its own level. Cells inside read as that level,
+water-body numbers in the run's folder); each body's surface is a low percentile of the
+elevations along its shore, so that a lake drawn a little too large or too small still gets its
+own level. Cells inside read as that level,
 so the network draws flat water and calm shores.
 """
 import os
@@ -158,7 +159,7 @@ def _shore_levels(mask_band, elevations, count, cancelled):
 def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir, cancelled=lambda: False):
     """Burn the polygons of `path` onto `grid` and find each body's level; None where no polygon
     meets the raster. `elevations` (raster_io.Elevations) gives the DEM's cells on the grid."""
-    source, layer = _layer(path, layer_name)
+    source, layer = _layer(path, layer_name)   # a layer lives only as long as its source
     memory, numbered, count = _on_grid(layer, projection)
     mask_path = os.path.join(workdir, "water.tif")
     mask = gdal.GetDriverByName("GTiff").Create(mask_path, grid.width, grid.height, 1, gdal.GDT_Int32,
