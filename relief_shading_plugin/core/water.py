@@ -3,8 +3,7 @@
 The polygons are merged where they touch and burnt onto the shading grid once (a raster of
 water-body numbers in the run's folder); each body's surface is a low percentile of the
 elevations along its shore, so that a lake drawn a little too large or too small still gets its
-own level. Cells inside read as that level,
-so the network draws flat water and calm shores.
+own level. Cells inside read as that level, so the network draws flat water and calm shores.
 """
 import os
 import threading
