@@ -5,6 +5,7 @@ float32 output N x 1 x h x w, the central crop of the input tile, with shading i
 `metadata_props` describe the model (see REQUIRED_METADATA); an optional `z_range` (the training
 elevations mapped to k 0-1, "min max" in metres) lets the core choose the k range for each DEM.
 """
+import functools
 import math
 import os
 import platform
@@ -252,15 +253,21 @@ def shipped_models():
     return {name: os.path.join(folder, name + ".onnx") for name in names}
 
 
+@functools.lru_cache(maxsize=16)
+def _metadata(path, modified):
+    """A model file's metadata, read once per version of the file (`modified`: its time stamp)."""
+    session = _import_onnxruntime().InferenceSession(path, providers=[CPU_PROVIDER])
+    return dict(session.get_modelmeta().custom_metadata_map)
+
+
 def model_for_map_scale(models, map_scale):
     """The path, among the networks in `models` ({name: path}, e.g. shipped_models()), whose training
     cells are nearest (by ratio) to the cells that `map_scale` asks for (scale.cell_size_for_scale);
     networks are the models that name their training relief (metadata z_range)."""
     from .scale import cell_size_for_scale
-    onnxruntime = _import_onnxruntime()
     wanted, fits = cell_size_for_scale(map_scale), []
     for path in models.values():
-        metadata = onnxruntime.InferenceSession(path, providers=[CPU_PROVIDER]).get_modelmeta().custom_metadata_map
+        metadata = _metadata(path, os.path.getmtime(path))
         if "z_range" in metadata and "cell_size_m" in metadata:
             fits.append((abs(math.log(float(metadata["cell_size_m"]) / wanted)), path))
     if not fits:

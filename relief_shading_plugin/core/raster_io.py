@@ -122,8 +122,7 @@ class Elevations:
     def valid(self, row, col, rows, cols):
         if not self.missing:
             return np.ones((rows, cols), bool)
-        with self._lock:
-            return self._read(self.band, row, col, rows, cols)[1]
+        return self.band_values(row, col, rows, cols)[1]
 
 
 def resampled(dataset, band_index, grid, workdir):

@@ -29,7 +29,7 @@ from .raster_io import (FILL_DISTANCE, Elevations, ShadingWriter, gdal_exception
 from .rotation import Rotation, sample, sample_axes
 from .scale import cell_size_from_scale
 from .tiling import SIZE_MULTIPLE, TileGeometry, reflect
-from .tone import Tone, check_controls
+from .tone import NEUTRAL, Tone, check_controls
 from .water import Water, water_bodies
 from .windows import Window, windows
 
@@ -523,7 +523,7 @@ def plan_shading(input_path, output_path, model_path, options, report, workdir, 
                 "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
     tone = Tone.of(options, model, z_range, k_range, azimuth, cell_m, needed=elevations.water is not None)
     if tone is not None:
-        report.info(_describe_tone(options, tone, elevations.water))
+        report.info(_describe_tone(tone, elevations.water))
     area = _extent_area(options.extent, grid)
     plan = ShadingPlan(source_path, source[1], model.path, info.name, azimuth, grid,
                        dataset.GetProjection(), cell_m, (elevations.z_min, elevations.z_max, elevations.missing),
@@ -550,10 +550,9 @@ def _water(options, grid, projection, elevations, workdir, report):
     return water
 
 
-def _describe_tone(options, tone, water):
-    parts = [f"{name.upper()} {getattr(tone, name):g}" for name in ("aerial_perspective", "contrast", "brightness",
-                                                                     "flat_detail")
-             if getattr(tone, name) != getattr(Tone, name)]
+def _describe_tone(tone, water):
+    parts = [f"{name.upper()} {getattr(tone, name):g}" for name, neutral in NEUTRAL.items()
+             if getattr(tone, name) != neutral]
     return (f"Tone: {', '.join(parts) or 'as the network draws it'}; flat land's tone "
             f"{min(tone.flat):.2f}-{max(tone.flat):.2f} stays as it is" + (" (water takes it)." if water else "."))
 
