@@ -114,7 +114,7 @@ def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(
     lowland, mountains = dem("dallas_flat_lowland_3arcsec"), dem("san_gabriel_mountains_30m")
     assert np.std(shaded(tmp_path, lowland, flat_detail=1.0)) > 2 * np.std(shaded(tmp_path, lowland, "plain"))
     plain, detail = shaded(tmp_path, mountains, "plain_m"), shaded(tmp_path, mountains, "detail_m", flat_detail=1.0)
-    p, q = horn_gradients(np.pad(read(mountains)[0].astype(float), 1, mode="reflect"), 30.0)
+    p, q = horn_gradients(np.pad(read(mountains)[0].astype(float), 1, mode="reflect", reflect_type="odd"), 30.0)
     steep = np.degrees(np.arctan(np.hypot(p, q))) >= STEEP
     assert steep.mean() > 0.5 and np.array_equal(detail[steep], plain[steep])
     assert not np.array_equal(detail[~steep], plain[~steep])

@@ -35,14 +35,19 @@ class Config:
     output_size: int = 156
     # filters per level; with coarse_unet one level less (the paper: 6 levels, doubling 8 16 ... 256)
     channels: tuple = (16, 32, 32, 64, 64)
+    padding: str = "zeros"         # the convolutions' padding at a tile's edges; "replicate": no seams on flat land
     upsampling: str = "nearest"    # 1x1 conv + nearest doubling; "transposed": the paper's
     slope_features: bool = True    # SlopeShading (see model.py); False: the paper's plain U-Net
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
     coarse_unet: bool = True       # SlopeShading's U-Net on 2 x 2 cells, the light mix adds the detail
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
     broad_unet: bool = True        # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
+    refine: int = 0                # filters of a full-resolution refinement stage after the mix (0: none)
     train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
+    # weight of the band-energy term: local energy (sigma 4 cells) of the detail band (sigma 1 - 8) and of
+    # the edge band (sigma 0.5 - 2) matched to the relief's; MSE alone shrinks detail it cannot place
+    energy_weight: float = 0.0
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
     steps: int = 750

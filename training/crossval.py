@@ -18,7 +18,7 @@ import numpy as np
 from training.config import ROOT, Config
 from training.train import train
 
-KEYS = ("r_relief", "r_detail", "flat_std", "ssim")
+KEYS = ("r_relief", "r_detail", "flat_std", "ssim", "detail_energy", "edge_energy")
 
 
 def run_folds(cfg, seeds, out, log=sys.stderr):
@@ -73,7 +73,7 @@ def main(argv=None):
           "mean [min, max])")
     for step, figures in table.items():
         print(f"step {step:5d}  " + "  ".join(f"{key} {f['mean']:.3f} [{f['min']:.3f}, {f['max']:.3f}]"
-                                              for key, f in figures.items() if "ssim" not in key))
+                                              for key, f in figures.items()))
     with open(os.path.join(args.out, "crossval.json"), "w") as f:
         json.dump({"config": cfg.to_dict(), "seeds": args.seeds, "by_step": table}, f, indent=1)
 

@@ -13,6 +13,8 @@ convolution forces layout changes (the paper's is `upsampling="transposed"`).
 input and learns a correction to a Lambert shading, instead of learning slopes from scratch.
 """
 
+import math
+
 import numpy as np
 import torch
 import torch.nn as nn
@@ -23,11 +25,12 @@ from relief_shading_plugin.core.slope import HORN_EAST, HORN_NORTH, lambert
 LEVELS = 5   # pooling steps: input sides must be multiples of 2**5 = 32
 
 
-def conv_block(c_in, c_out, dropout):
+def conv_block(c_in, c_out, dropout, padding_mode="zeros"):
     return nn.Sequential(
-        nn.Conv2d(c_in, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
-        nn.Conv2d(c_out, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out), nn.ReLU(inplace=True),
-        nn.Dropout(dropout))
+        nn.Conv2d(c_in, c_out, 3, padding=1, bias=False, padding_mode=padding_mode), nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True),
+        nn.Conv2d(c_out, c_out, 3, padding=1, bias=False, padding_mode=padding_mode), nn.BatchNorm2d(c_out),
+        nn.ReLU(inplace=True), nn.Dropout(dropout))
 
 
 class NearestUp(nn.Module):
@@ -48,20 +51,24 @@ def up_step(c_in, c_out, upsampling):
 
 
 class UNet(nn.Module):
-    """len(channels) levels, one pooling step between each two."""
+    """len(channels) levels, one pooling step between each two. `padding_mode` "replicate": the
+    convolutions see a tile's outermost cells repeated beyond its edge instead of zeros, so flat land
+    gives the same features, and the same tone, all over a tile (zeros darken it near the tile's edges,
+    which shows as a grid of tile overlaps on the sea)."""
 
-    def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, in_channels=1, upsampling="nearest"):
+    def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, in_channels=1, upsampling="nearest",
+                 padding_mode="zeros"):
         super().__init__()
         levels = len(channels)
         rates = [max_dropout * (i + 1) / levels for i in range(levels)]
         self.down = nn.ModuleList()
         c_prev = in_channels
         for c, p in zip(channels, rates):
-            self.down.append(conv_block(c_prev, c, p))
+            self.down.append(conv_block(c_prev, c, p, padding_mode))
             c_prev = c
         deep, shallow = channels[:0:-1], channels[-2::-1]   # each up step: from a level to the one above
         self.up = nn.ModuleList(up_step(c, s, upsampling) for c, s in zip(deep, shallow))
-        self.merge = nn.ModuleList(conv_block(2 * s, s, p) for s, p in zip(shallow, reversed(rates[:-1])))
+        self.merge = nn.ModuleList(conv_block(2 * s, s, p, padding_mode) for s, p in zip(shallow, reversed(rates[:-1])))
         self.head = nn.Conv2d(channels[0], 1, 1)
         for m in self.modules():
             if isinstance(m, (nn.Conv2d, nn.ConvTranspose2d)):
@@ -83,12 +90,14 @@ class UNet(nn.Module):
 
 
 DETAIL_SIGMAS = (1, 8)   # cells: the band of the yardstick's r_detail, the detail a cartographer draws
+EDGE_SIGMAS = (0.5, 2)   # cells: the yardstick's edge_energy band, crests and gullies
 TRUNCATE = 3             # Gaussian kernels reach 3 sigma
 DETAIL_REACH = TRUNCATE * max(DETAIL_SIGMAS)   # cells a band-pass sees beyond each cell
 
 
 def gaussian(sigma):
-    x = torch.arange(-TRUNCATE * sigma, TRUNCATE * sigma + 1, dtype=torch.float32)
+    radius = math.ceil(TRUNCATE * sigma)   # whole cells either side: the kernel stays centred
+    x = torch.arange(-radius, radius + 1, dtype=torch.float32)
     k = torch.exp(-x * x / (2 * sigma * sigma))
     return k / k.sum()
 
@@ -100,10 +109,10 @@ def blur(image, sigma, same=True):
     return F.conv2d(F.conv2d(image, k.view(1, 1, 1, -1), padding=(0, pad)), k.view(1, 1, -1, 1), padding=(pad, 0))
 
 
-def bandpass(image, same=True):
+def bandpass(image, same=True, sigmas=DETAIL_SIGMAS):
     """Gaussian of sigma 1 minus sigma 8 cells (as the yardstick's r_detail). Without `same`, the
     result covers the input less DETAIL_REACH cells on each side."""
-    fine, broad = (blur(image, sigma, same) for sigma in DETAIL_SIGMAS)
+    fine, broad = (blur(image, sigma, same) for sigma in sigmas)
     trim = (fine.shape[-1] - broad.shape[-1]) // 2
     return fine - broad if same else fine[..., trim:-trim, trim:-trim] - broad
 
@@ -126,13 +135,18 @@ class SlopeShading(nn.Module):
     With so little manual relief to learn from, the network starts from a plain shading and
     spends its training on the cartographer's generalisation and local light.
 
+    With `refine` (a number of filters), a small full-resolution stage after all that sees the
+    Lambert shadings and the shading so far and adds a correction of its own: the light mix is
+    linear, so it can only shade a soft DEM's rounded crest as a ramp; three 3 x 3 convolutions
+    with ReLU can turn that ramp into the sharp change from light to shadow the cartographer draws.
+
     `gain` turns steps of normalised elevation per cell into slopes: the training data's
     elevation range over its cell size, so that slopes are true on the training relief. As in the
     paper, other DEMs get more or less contrast with their elevation range (K_MIN, K_MAX).
     """
 
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
-                 upsampling="nearest", detail_mix=False, coarse=False, broad=False):
+                 upsampling="nearest", detail_mix=False, coarse=False, broad=False, refine=0, padding_mode="zeros"):
         super().__init__()
         if broad and not detail_mix:
             raise ValueError("broad (the U-Net draws only the broad forms) needs detail_mix for the detail")
@@ -145,7 +159,8 @@ class SlopeShading(nn.Module):
         kernels = torch.from_numpy(np.stack([HORN_EAST, HORN_NORTH])[:, None] * gain)
         self.register_buffer("gradient", kernels.float())
         self.lights = tuple(lights)
-        self.unet = UNet(channels, max_dropout, in_channels=4 + len(self.lights), upsampling=upsampling)
+        self.unet = UNet(channels, max_dropout, in_channels=4 + len(self.lights), upsampling=upsampling,
+                         padding_mode=padding_mode)
         nn.init.zeros_(self.unet.head.weight)   # start as the Lambert shading itself
         nn.init.zeros_(self.unet.head.bias)
         self.tone = nn.Parameter(torch.tensor([1.0, 0.07]))   # scale and offset of the Lambert tone
@@ -155,6 +170,7 @@ class SlopeShading(nn.Module):
             nn.init.zeros_(self.mix.bias)
             with torch.no_grad():
                 self.mix.weight[0, 0] = 1.0
+        self.refine = refinement(2 + len(self.lights), refine, padding_mode) if refine else None
 
     def slopes_and_lights(self, z):
         """Horn gradients (east, north) and the Lambert shadings, lit from 315 degrees first."""
@@ -175,18 +191,31 @@ class SlopeShading(nn.Module):
             return shading
         if self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
             mix = self.mix(lights)
-            return mix + blur(shading - mix, max(DETAIL_SIGMAS))
-        return shading + bandpass(self.mix(lights) - shading)
+            shading = mix + blur(shading - mix, max(DETAIL_SIGMAS))
+        else:
+            shading = shading + bandpass(self.mix(lights) - shading)
+        if self.refine is None:
+            return shading
+        return shading + self.refine(torch.cat([shading, lights], 1))
+
+
+def refinement(c_in, filters, padding_mode):
+    """Three 3 x 3 convolutions at full resolution; the last starts at zero (adds nothing)."""
+    conv = lambda c_in, c_out: nn.Conv2d(c_in, c_out, 3, padding=1, padding_mode=padding_mode)
+    last = conv(filters, 1)
+    nn.init.zeros_(last.weight)
+    nn.init.zeros_(last.bias)
+    return nn.Sequential(conv(c_in, filters), nn.ReLU(inplace=True), conv(filters, filters), nn.ReLU(inplace=True), last)
 
 
 def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
-                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet)
+                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet, cfg.refine, cfg.padding)
     if len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet:
         raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
-    return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling)
+    return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling, padding_mode=cfg.padding)
 
 
 class Shader(nn.Module):

@@ -29,7 +29,7 @@ from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
-from training.model import DETAIL_REACH, Shader, bandpass, network
+from training.model import DETAIL_REACH, DETAIL_SIGMAS, EDGE_SIGMAS, Shader, bandpass, blur, network
 from training.prepare import prepare, region_geometry, slope_degrees
 from training.validate import Validator
 
@@ -108,10 +108,14 @@ class ShadingLoss:
     band-passed images there (Gaussian of sigma 1 minus sigma 8 cells, as the yardstick's r_detail).
     Deviation from the paper: plain MSE is ruled by the broad tones and lets the network blur the
     detail that a cartographer draws; the band-pass is taken on the whole tile, so the crop has no
-    edge effects. The weights leave out cells whose target is not to be learnt (see Sampler)."""
+    edge effects. The weights leave out cells whose target is not to be learnt (see Sampler).
 
-    def __init__(self, geometry, detail_weight):
-        self.geometry, self.weight = geometry, detail_weight
+    With `energy_weight`, also the squared difference of local band energies (`band_energy`): a
+    least-squares fit carries only r times the relief's detail, and this term asks for all of it,
+    placed by the terms above."""
+
+    def __init__(self, geometry, detail_weight, energy_weight=0.0):
+        self.geometry, self.weight, self.energy_weight = geometry, detail_weight, energy_weight
         if detail_weight and geometry.border < DETAIL_REACH:
             raise ShadingError(f"The detail loss needs a tile border of at least {DETAIL_REACH} cells, "
                                f"not {geometry.border}: make input_size - output_size larger.")
@@ -126,7 +130,19 @@ class ShadingLoss:
             o, b = self.geometry.output_size, self.geometry.border - DETAIL_REACH
             detail = bandpass(prediction - target, same=False)[..., b:b + o, b:b + o]
             loss = loss + self.weight * (w * detail.square()).mean() / norm
+        if self.energy_weight:
+            for sigmas in (DETAIL_SIGMAS, EDGE_SIGMAS):
+                gap = crop(band_energy(prediction, sigmas) - band_energy(target, sigmas))
+                loss = loss + self.energy_weight * (w * gap.square()).mean() / norm
         return loss
+
+
+ENERGY_WINDOW = 4   # cells: sigma of the neighbourhood whose band energy is matched
+
+
+def band_energy(image, sigmas):
+    """Local RMS of a band-passed image: how much contrast of that band a neighbourhood holds."""
+    return (blur(bandpass(image, sigmas=sigmas).square(), ENERGY_WINDOW) + 1e-6).sqrt()
 
 
 def fit_detail_mix(model, pairs, z_range):
@@ -276,7 +292,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
         pair.z_range = z_range
     sampler = Sampler(pairs, geometry, cfg, z_range)
     validators = {name: Validator(pair, geometry.border) for name, pair in validation_pairs.items()}
-    shading_loss = ShadingLoss(geometry, cfg.detail_weight)
+    shading_loss = ShadingLoss(geometry, cfg.detail_weight, cfg.energy_weight)
     trained_cells = sum(pair.masks["train"].sum() for pair, _ in pairs)
     steps_per_epoch = math.ceil(trained_cells / (cfg.output_size ** 2 * cfg.batch_size))
     print(f"{len(pairs)} DEM sources, tile positions {[len(s['positions']) for s in sampler.sources]}, "
@@ -330,8 +346,8 @@ def train(cfg, out, resume=False, log=sys.stderr):
             result = {"step": done, **validate(validators, ema.module, geometry.border)}
             history["validation"].append(result)
             first, validator = next(iter(validators.items()))
-            print(validator.table({f"{name[:12]}@{done}": f for name, f in result["by_region"].items()}),
-                  file=log, flush=True)
+            rows = {f"{os.path.splitext(name.split(', ')[-1])[0]}@{done}": f for name, f in result["by_region"].items()}
+            print(validator.table(rows), file=log, flush=True)
             validator.picture(validator.strip(run_network(ema.module, geometry.border)),
                               os.path.join(out, f"validation_{done:06d}.png"),
                               f"{cfg.name}, step {done}, {first}", cfg.full_attribution)

@@ -11,7 +11,8 @@ from scipy.ndimage import gaussian_filter
 from skimage.metrics import structural_similarity
 
 from relief_shading_plugin.core.normalise import normalise_elevation
-from relief_shading_plugin.core.tiling import SIZE_MULTIPLE, reflect
+from relief_shading_plugin.core.rotation import sample_axes
+from relief_shading_plugin.core.tiling import SIZE_MULTIPLE
 from training.prepare import NODATA, slope_degrees
 
 BASELINES = {"gdaldem": {}, "gdaldem-multidir": {"multiDirectional": True}, "gdaldem-igor": {"igor": True}}
@@ -20,7 +21,10 @@ BASELINES = {"gdaldem": {}, "gdaldem-multidir": {"multiDirectional": True}, "gda
 def figures(shading, manual, slope):
     relief, flat = slope > 5, slope < 2
     band = lambda a: gaussian_filter(a, 1) - gaussian_filter(a, 8)
+    fine = lambda a: gaussian_filter(a, 0.5) - gaussian_filter(a, 2)
     return {
+        "detail_energy": float(band(shading)[relief].std() / band(manual)[relief].std()),
+        "edge_energy": float(fine(shading)[relief].std() / fine(manual)[relief].std()),
         "mse": float(np.mean((shading - manual) ** 2)),
         "r_relief": float(np.corrcoef(shading[relief], manual[relief])[0, 1]),
         "r_detail": float(np.corrcoef(band(shading)[relief], band(manual)[relief])[0, 1]),
@@ -46,12 +50,12 @@ def write_geotiff(path, array, geotransform, srs_wkt):
 
 def padded_input(dem, z_range, border):
     """Network input for a whole grid: normalised, mirrored out by `border` and up to a multiple
-    of 32 (the core's edge reflection), plus the offset of the grid in it."""
+    of 32 (the core's point reflection at the edges), plus the offset of the grid in it."""
     h, w = dem.shape
     H, W = (-(-(n + 2 * border) // SIZE_MULTIPLE) * SIZE_MULTIPLE for n in (h, w))
-    rows = reflect(np.arange(H) - border, h).astype(int)
-    cols = reflect(np.arange(W) - border, w).astype(int)
-    return normalise_elevation(dem[np.ix_(rows, cols)], *z_range), (h, w)
+    read = lambda row, col, height, width: dem[row:row + height, col:col + width]
+    padded = sample_axes(read, np.arange(H) - border, np.arange(W) - border, h, w, limits=(dem.min(), dem.max()))
+    return normalise_elevation(padded, *z_range), (h, w)
 
 
 class Validator:
@@ -83,10 +87,11 @@ class Validator:
         return figures(shading, self.manual, self.slope)
 
     def table(self, rows):
-        lines = [f"{'':18s}{'mse':>8s}{'r_relief':>9s}{'r_detail':>9s}{'flat_std':>9s}{'ssim':>7s}"]
+        lines = [f"{'':18s}{'mse':>8s}{'r_relief':>9s}{'r_detail':>9s}{'flat_std':>9s}{'ssim':>7s}"
+                 f"{'detail_e':>9s}{'edge_e':>7s}"]
         for name, f in {**rows, **self.baselines}.items():
             lines.append(f"{name:18s}{f['mse']:8.4f}{f['r_relief']:9.3f}{f['r_detail']:9.3f}"
-                         f"{f['flat_std']:9.3f}{f['ssim']:7.3f}")
+                         f"{f['flat_std']:9.3f}{f['ssim']:7.3f}{f['detail_energy']:9.2f}{f['edge_energy']:7.2f}")
         return "\n".join(lines)
 
     def picture(self, shading, path, title, attribution):

@@ -175,9 +175,10 @@ class TileShader:
         size = self.elevations.height, self.elevations.width
         if self.rotation.identity:   # the lattice is the grid, shifted
             rows, cols = u - self.rotation.offset[0], v - self.rotation.offset[1]
-            z = sample_axes(self.elevations.read, rows, cols, *size)
+            z = sample_axes(self.elevations.read, rows, cols, *size, limits=self.z_range)
         else:
-            z = sample(self.elevations.read, *self.rotation.to_grid(*np.meshgrid(u, v, indexing="ij")), *size)
+            z = sample(self.elevations.read, *self.rotation.to_grid(*np.meshgrid(u, v, indexing="ij")), *size,
+                       limits=self.z_range)
         return normalise_elevation(z, *self.z_range, *self.k_range)[None, None]
 
     def shade(self, network_input):
@@ -437,8 +438,10 @@ def scan_area(dataset, band_index, area):
 
 def _reflected_span(low, high, size):
     """First and last cell that sampling between grid positions `low` and `high` reads, mirrored at the
-    raster's edges (a cell more on each side, so rounding never leaves one out)."""
-    cells = reflect(np.arange(math.floor(low) - 1, math.ceil(high) + 2), size)
+    raster's edges (a cell more on each side, so rounding never leaves one out), and the edge cell
+    that positions beyond the raster are reflected through."""
+    positions = np.arange(math.floor(low) - 1, math.ceil(high) + 2)
+    cells = np.concatenate([reflect(positions, size), np.clip(positions[[0, -1]], 0, size - 1)])
     return int(cells.min()), int(cells.max())
 
 

@@ -1,4 +1,4 @@
-"""Tiles of a fully convolutional network, their blending, and edge reflection.
+"""Tiles of a fully convolutional network, their blending, and mirrored cell coordinates.
 
 A model reads an input tile of `input_size` cells and shades only its centre, the output
 tile, `border` cells in from each side (the paper's 256 -> 156 with a border of 50). Output
