@@ -8,7 +8,6 @@ OUTPUT, which every worker must reach (one file system, shared). A worker lost i
 task costs only that task: the scheduler gives it to another worker, which writes the same block.
 """
 import contextlib
-import dataclasses
 import functools
 import logging
 import math
@@ -20,10 +19,7 @@ import uuid
 from dask.distributed import Client, LocalCluster, as_completed, get_worker
 from osgeo import gdal
 
-from relief_shading_plugin.core.model import load_model
-from relief_shading_plugin.core.raster_io import gdal_exceptions, open_elevation
-from relief_shading_plugin.core.shade import WINDOW, scan_area, shade_area
-from relief_shading_plugin.core.windows import windows
+from relief_shading_plugin.core import SHELL, WINDOW, Window, cut, load_model, naming, scan_block, shade_area
 
 # Output cells per side of a block, by default. A tile at a block's edge is shaded by both blocks: on a
 # large raster the network does x1.28 the work of one process at 8192-cell blocks, x1.12 at 16384 (with
@@ -64,14 +60,15 @@ def _peak_rss_mb():
 
 
 def _scan_task(source, band, area):
-    with gdal_exceptions():
-        return scan_area(open_elevation(source, band), band, area)
+    with naming(SHELL):   # the command line's tasks: their messages name its options
+        return scan_block(source, band, area)
 
 
 def _shade_task(plan, area, path, device):
     gdal.SetCacheMax(GDAL_CACHE)
     started = time.perf_counter()
-    path, tiles = shade_area(plan, _model(plan.model_path, device), area, path)
+    with naming(SHELL):
+        path, tiles = shade_area(plan, _model(plan.model_path, device), area, path)
     return {"path": path, "tiles": tiles, "seconds": time.perf_counter() - started,
             "worker": get_worker().address, "peak_rss_mb": _peak_rss_mb()}
 
@@ -129,7 +126,7 @@ class ClusterRun(contextlib.ExitStack):
         self.scan_block = self.block_size or default_block(height, width, workers)
         self.report.info(f"Scanning the elevations on {_count(workers, 'worker')}.")
         started = time.perf_counter()
-        areas = [(source, band, area) for area in windows(height, width, self.scan_block)]
+        areas = [(source, band, area) for area in cut(Window(0, 0, height, width), self.scan_block)]
         parts = {args[2]: result for args, result in self._gather("scan", _scan_task, areas, lambda a: a[2].size)}
         self.empty = {(area.row, area.col) for area, (_, _, missing) in parts.items() if missing == area.size}
         self.report.info(f"Scanned {height * width:,} cells in {time.perf_counter() - started:.1f} s.")
@@ -148,8 +145,7 @@ class ClusterRun(contextlib.ExitStack):
         file)] in grid order. A block without data is left out: its cells are nodata however they shade."""
         workers, area = self.workers(), plan.area
         size = self.block_size or default_block(area.height, area.width, workers)
-        blocks = [dataclasses.replace(block, row=area.row + block.row, col=area.col + block.col)
-                  for block in windows(area.height, area.width, size)]
+        blocks = cut(area, size)
         # an extent wholly without data still makes one block: the mosaic takes its band from the blocks
         areas = [block for block in blocks if not self._without_data(block)] or blocks[:1]
         empty = len(blocks) - len(areas)

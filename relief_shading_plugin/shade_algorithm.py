@@ -11,9 +11,8 @@ from qgis.core import (Qgis, QgsContrastEnhancement, QgsProcessing, QgsProcessin
                        QgsSingleBandGrayRenderer)
 from qgis.PyQt.QtGui import QIcon, QPainter
 
-from .core import Cancelled, Report, ShadeOptions, ShadingError, shade_dem
-from .core.model import DEVICES, PRECISIONS, model_for_map_scale, shipped_models
-from .core.tone import LIMITS
+from .core import (PARAMETERS, Cancelled, Report, ShadeOptions, ShadingError, choose_model,
+                   shade_dem, shipped_models)
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
 
@@ -30,113 +29,12 @@ POLYGONS = (Qgis.ProcessingSourceType.VectorPolygon if hasattr(Qgis, "Processing
 # layer, a web service, a selection) is first written to a temporary GeoPackage
 WATER_FORMATS = ["gpkg", "shp"]
 
-# the light every shipped network was trained with (upper left, the cartographic convention); the
-# Toolbox shows it for AZIMUTH, while an AZIMUTH left out or NULL takes the light of the model itself
-CARTOGRAPHIC_LIGHT = 315
-
-# Each parameter's label, short as in QGIS's own dialogs (with QGIS's " [optional]" at most 50
-# characters), and its help in a cartographer's words: QGIS shows the help as the label's tooltip, and
-# the help panel lists the same texts. Each text is one line, as QGIS makes a paragraph of every line.
-PARAMETERS = (
-    ("INPUT", "Elevation layer",
-     "The elevation model (DEM) to shade: any raster GDAL reads, in a projected or geographic CRS. Holes "
-     "(nodata) are filled for shading and stay empty in the result."),
-    ("BAND", "Band number", "The band of the elevation layer that holds the elevations."),
-    ("MODEL", "Shading model",
-     "The network that shades. The shipped network learnt from swisstopo's hand-drawn 1:100,000 relief; "
-     "\"analytic_lambert\" is a plain Lambert shading, not a network."),
-    ("MODEL_FILE", "Custom model file (.onnx)",
-     "A model of your own instead of the shading model above, e.g. one trained with make train on "
-     "your own manual relief."),
-    ("AZIMUTH", "Azimuth of the light",
-     f"Where the light comes from, in degrees clockwise from north. {CARTOGRAPHIC_LIGHT} lights from the "
-     "upper left, the cartographic convention and the light the shipped networks were trained with; "
-     "left empty, the light a model was trained with. The elevation model is turned, shaded and turned "
-     "back, so the network keeps its style for any direction; 135 lights from the lower right, which "
-     "makes relief look inverted to most readers."),
-    ("K_MIN", "Lowest relative elevation K min (0-1)",
-     "The network gives high terrain more contrast than low terrain, judging height on a scale from 0 to "
-     "1; K min and K max are where the lowest and the highest point of the elevation model lie on it. "
-     "Empty: chosen from the terrain, so that the network sees its slopes as steep as they are. Metres "
-     "become K at the rate of the network's training relief (for the shipped network about 1,500 m for K 0 "
-     "to 1 on 10 m cells), times the training cell size over yours, with the relief exaggerated by the "
-     "cube root of the cell ratio for coarser cells (x1.44 on 30 m cells, x2.1 on 90 m); K starts at the "
-     "elevation above sea level, lowered just enough for the highest point to stay at 1. Lowlands thus "
-     "shade softly, high mountains keep their craggy contrast, and separate sheets of one elevation model "
-     "match. The log says which range was chosen and why. Set K min to start the range there instead "
-     "(e.g. 0.3 for high terrain without lowland)."),
-    ("K_MAX", "Highest relative elevation K max (0-1)",
-     "Where the highest point lies on the 0-1 scale of K min. Empty: chosen from the terrain, as K min; "
-     "given alone, the chosen range ends there. Set K min and K max both to take full control, as in the "
-     "paper: at K 0 to 0.2 the network treats the terrain as low, rounded country and shades it with "
-     "gentle transitions instead of craggy alpine contrast."),
-    ("Z_MIN", "Elevation mapped to K min (Z min)",
-     "Empty: the lowest elevation of the layer. Give both Z min and Z max, or neither. Shade adjacent "
-     "elevation models with the same Z min, Z max, K min and K max so that their tones match."),
-    ("Z_MAX", "Elevation mapped to K max (Z max)", "Empty: the highest elevation of the layer."),
-    ("CELL_SIZE", "Cell size (metres)",
-     "Resamples the elevation model to cells of this size before shading; the result has these cells. "
-     "Coarser cells remove small landforms: the network then generalises as for a smaller map scale (e.g. "
-     "25 m for 1:250,000, or give the map scale below). Empty: the layer's own cells (geographic layers "
-     "are resampled to cells square on the ground). At most 4 times finer than the layer's own cells (finer cells add no terrain, only "
-     "work); stay within 10 times the network's training cell size."),
-    ("MAP_SCALE", "Map scale (denominator, e.g. 250000)",
-     "The scale of the map the shading is for, e.g. 250000 for 1:250,000. With the cell size empty, it "
-     "sets the cells to 0.1 mm on the map (25 m at 1:250,000, never finer than the layer's own cells), so "
-     "the network generalises for that scale; the log says which cells it chose. From qgis_process or a "
-     "script without MODEL, it also picks the shipped network trained on the cells nearest that scale; "
-     "a shading model chosen in the dialog stays, and the log says when another shipped network fits the "
-     "scale better."),
-    ("AERIAL_PERSPECTIVE", "Aerial perspective (-1 to 1)",
-     "Contrast that changes with elevation, as distance softens a view from above: above 0 peaks and "
-     "ridges stay crisp while valleys recede into soft grey; below 0 the reverse, lowlands crisp and "
-     "summits faded. Empty or 0: as the network shades."),
-    ("CONTRAST", "Contrast (0.1-10)",
-     "Stretches the shading around the grey of flat land, so lakes and plains keep their tone while "
-     "slopes grow darker and lighter (above 1) or fade towards it (below 1). Empty or 1: unchanged."),
-    ("BRIGHTNESS", "Brightness (-1 to 1)",
-     "Lightens (above 0) or darkens (below 0) the middle tones along a curve, keeping the darkest shadows "
-     "and pure white where they are. Empty or 0: unchanged."),
-    ("FLAT_DETAIL", "Detail on flat land (0-1)",
-     "Brings out small landforms of lowlands, terraces, dunes, levees and old river beds, which the "
-     "network smooths away: blends in that much of a plain analytic shading, on gentle slopes only, "
-     "fading out smoothly as slopes steepen, so mountains keep the network's generalised look. "
-     "Empty or 0: none."),
-    ("WATER", "Lakes and sea (polygons)",
-     "Polygons of lakes and sea, in any CRS: their surface comes out as one even tone (the grey the "
-     "network gives flat land) instead of the ripples of the elevation model's noise, or transparent, "
-     "as chosen below. Any polygon layer (selected features only where ticked); from the shell a file, "
-     "with |layername=lakes for one layer of a GeoPackage."),
-    ("WATER_NODATA", "Water as no data (transparent)",
-     "Ticked (true): the water polygons come out as no data, so the map's own water colour shows through "
-     "the shading. Not ticked (false, the default): water comes out as one even tone."),
-    ("EXTENT", "Shade only this extent (preview)",
-     "Shades only the cells of the elevation model inside this extent, in any CRS, to try the settings "
-     "on a small area first: its cells come out exactly as in a shading of the whole layer, so the "
-     "result is also a clean piece of it. The result covers just these cells. Empty: the whole layer."),
-    ("BLEND", "Tile blending width (cells)",
-     "The network shades tile by tile; this is the width of the seam where neighbouring tiles cross-fade."),
-    ("TILE_SIZE", "Tile size (cells)",
-     "Input cells of each tile, a multiple of 32. Empty: large tiles of 768 to 1280 cells, the size that "
-     "wastes the fewest cells on this layer (fastest). The model's own size (256) reproduces the tiling "
-     "of the paper."),
-    ("PRECISION", "Precision",
-     "\"auto\" runs a model's int8 version (MODEL.int8.onnx beside it) where there is one and the "
-     "processor has int8 dot-product instructions; \"float\" always the full-precision model. The shipped "
-     "networks have no int8 version: quantised, they stray too far from the float shading."),
-    ("DEVICE", "Device",
-     "Where the network runs: \"gpu\" on the graphics card (NVIDIA with onnxruntime-gpu, DirectX 12 "
-     "with onnxruntime-directml, Apple's with Core ML; if this onnxruntime offers none, the run stops and "
-     "says which package brings one), \"cpu\" on the processor, \"auto\" on the graphics card where "
-     "onnxruntime offers one, else on the processor."),
-    ("OUTPUT", "Neural hillshade",
-     "An 8-bit GeoTIFF on the grid and in the CRS of the elevation model: 1 darkest, 255 white, 0 no data. "
-     "It opens grey and transparent where there is no data, in Multiply blend mode: put it above your map "
-     "layers."),
-)
-LABELS = {name: label for name, label, _ in PARAMETERS}
-HELPS = {name: text for name, _, text in PARAMETERS}
-ADVANCED_PARAMETERS = ("BLEND", "TILE_SIZE", "PRECISION", "DEVICE")
+# the algorithm's parameters, from the core's table, in its order: labels and help as QGIS shows them
+# (the help as the label's tooltip; the help panel lists the same texts)
+ALGORITHM_PARAMETERS = [parameter for parameter in PARAMETERS if parameter.processing]
+LABELS = {p.processing_name: p.label for p in ALGORITHM_PARAMETERS}
+HELPS = {p.processing_name: p.help for p in ALGORITHM_PARAMETERS}
+ADVANCED_PARAMETERS = tuple(p.processing_name for p in ALGORITHM_PARAMETERS if p.group == "advanced")
 
 HELP = "\n".join((
     "<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on "
@@ -145,8 +43,8 @@ HELP = "\n".join((
     "model, ready to multiply over a map.</p>",
     "<h3>Parameters</h3>",
     "<dl>",
-    *(f"<dt>{label}{', advanced' if name in ADVANCED_PARAMETERS else ''}</dt><dd>{text}</dd>"
-      for name, label, text in PARAMETERS),
+    *(f"<dt>{p.label}{', advanced' if p.group == 'advanced' else ''}</dt><dd>{p.help}</dd>"
+      for p in ALGORITHM_PARAMETERS),
     "</dl>",
     "<p>Method: Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. "
     "(2021), Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"))
@@ -185,13 +83,40 @@ class FeedbackReport(Report):
         return self.feedback.isCanceled()
 
 
-def _optional_number(name, minimum=None, maximum=None, integer=False):
-    parameter = QgsProcessingParameterNumber(name, LABELS[name], INTEGER if integer else DOUBLE, None, True)
-    if minimum is not None:
-        parameter.setMinimum(minimum)
-    if maximum is not None:
-        parameter.setMaximum(maximum)
-    return parameter
+def _number(parameter):
+    """A number field: optional (empty) where the core chooses the value, else holding the default; an
+    empty field that stands for a value that shades as it does (`shown`) shows it."""
+    name, optional = parameter.processing_name, parameter.default is None
+    definition = QgsProcessingParameterNumber(name, parameter.label, DOUBLE if parameter.kind == "number" else INTEGER,
+                                              parameter.default, optional)
+    if parameter.minimum is not None:
+        definition.setMinimum(parameter.minimum)
+    if parameter.maximum is not None:
+        definition.setMaximum(parameter.maximum)
+    if parameter.shown is not None:
+        definition.setGuiDefaultValueOverride(parameter.shown)   # the dialog shows it, not "Not set"
+        definition.setMetadata({"widget_wrapper": {"decimals": parameter.decimals}})   # 315.0, not 315.000000
+    return definition
+
+
+def _definition(parameter, models):
+    """The QGIS parameter of a parameter of the core's table."""
+    name, label = parameter.processing_name, parameter.label
+    if parameter.kind in ("number", "integer"):
+        return _number(parameter)
+    if parameter.kind == "band":   # optional, so that qgis_process applies the default band when BAND is not given
+        return QgsProcessingParameterBand(name, label, parameter.default, "INPUT", optional=True)
+    if parameter.kind in ("model", "choice"):
+        options = list(models) if parameter.kind == "model" else list(parameter.choices)
+        default = next(iter(models), None) if parameter.kind == "model" else parameter.default
+        return QgsProcessingParameterEnum(name, label, options, False, default, False, True)
+    makers = {"raster": lambda: QgsProcessingParameterRasterLayer(name, label),
+              "file": lambda: QgsProcessingParameterFile(name, label, extension="onnx", optional=True),
+              "polygons": lambda: QgsProcessingParameterFeatureSource(name, label, [POLYGONS], optional=True),
+              "flag": lambda: QgsProcessingParameterBoolean(name, label, parameter.default),
+              "extent": lambda: QgsProcessingParameterExtent(name, label, optional=True),
+              "destination": lambda: QgsProcessingParameterRasterDestination(name, label)}
+    return makers[parameter.kind]()
 
 
 class ShadeAlgorithm(QgsProcessingAlgorithm):
@@ -221,62 +146,18 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
 
     def initAlgorithm(self, config=None):  # noqa: N802
         self.models = shipped_models()
-        azimuth = _optional_number("AZIMUTH", 0, 360)
-        azimuth.setGuiDefaultValueOverride(CARTOGRAPHIC_LIGHT)   # the dialog shows 315, not "Not set"
-        azimuth.setMetadata({"widget_wrapper": {"decimals": 1}})   # 315.0, not 315.000000
-        for parameter in (
-                QgsProcessingParameterRasterLayer("INPUT", LABELS["INPUT"]),
-                # optional, so that qgis_process applies the default of band 1 when BAND is not given
-                QgsProcessingParameterBand("BAND", LABELS["BAND"], 1, "INPUT", optional=True),
-                QgsProcessingParameterEnum("MODEL", LABELS["MODEL"], list(self.models), False,
-                                           next(iter(self.models), None), False, True),
-                QgsProcessingParameterFile("MODEL_FILE", LABELS["MODEL_FILE"], extension="onnx", optional=True),
-                azimuth,
-                _optional_number("K_MIN", 0, 1),
-                _optional_number("K_MAX", 0, 1),
-                _optional_number("Z_MIN"),
-                _optional_number("Z_MAX"),
-                _optional_number("CELL_SIZE"),
-                _optional_number("MAP_SCALE", 1000),
-                *(_optional_number(name.upper(), *LIMITS[name]) for name in LIMITS),
-                QgsProcessingParameterFeatureSource("WATER", LABELS["WATER"], [POLYGONS], optional=True),
-                QgsProcessingParameterBoolean("WATER_NODATA", LABELS["WATER_NODATA"], False),
-                QgsProcessingParameterExtent("EXTENT", LABELS["EXTENT"], optional=True),
-                QgsProcessingParameterNumber("BLEND", LABELS["BLEND"], INTEGER, 20, False, 0),
-                _optional_number("TILE_SIZE", 32, integer=True),
-                QgsProcessingParameterEnum("PRECISION", LABELS["PRECISION"], list(PRECISIONS), False, "auto",
-                                           False, True),
-                QgsProcessingParameterEnum("DEVICE", LABELS["DEVICE"], list(DEVICES), False, "auto", False, True),
-                QgsProcessingParameterRasterDestination("OUTPUT", LABELS["OUTPUT"])):
-            parameter.setHelp(HELPS[parameter.name()])
-            if parameter.name() in ADVANCED_PARAMETERS:
-                parameter.setFlags(parameter.flags() | ADVANCED)
-            self.addParameter(parameter)
+        for parameter in ALGORITHM_PARAMETERS:
+            definition = _definition(parameter, self.models)
+            definition.setHelp(parameter.help)
+            if parameter.group == "advanced":
+                definition.setFlags(definition.flags() | ADVANCED)
+            self.addParameter(definition)
 
     def checkParameterValues(self, parameters, context):  # noqa: N802
         # NULL (a script's qgis.core.NULL, an empty attribute) means not set, as a value left out does; QGIS
         # 3.22 reads it as 0, below the minimum of CONTRAST and MAP_SCALE, and as no choice of MODEL
         given = {name: value for name, value in parameters.items() if value not in (None,)}   # NULL == None
         return super().checkParameterValues(given, context)
-
-    def _model_path(self, parameters, context, map_scale, feedback):
-        custom = self.parameterAsFile(parameters, "MODEL_FILE", context)
-        if custom:
-            return custom
-        if not self.models:
-            raise QgsProcessingException("No model is installed in the plugin's models folder; choose a "
-                                         "custom model file.")
-        fitting = model_for_map_scale(self.models, map_scale) if map_scale is not None else None
-        fitting_name = fitting and os.path.basename(fitting)[:-len(".onnx")]
-        if fitting and parameters.get("MODEL") in (None, ""):   # absent or NULL: the scale chooses
-            feedback.pushInfo(f"MODEL left out: for MAP_SCALE 1:{map_scale:,.0f}, the shipped network trained on "
-                              f"the cells nearest that scale, {fitting_name}.")
-            return fitting
-        name = self.parameterAsEnumString(parameters, "MODEL", context)
-        if fitting and fitting_name != name and name != "analytic_lambert":   # the dialog always names a model
-            feedback.pushInfo(f"For MAP_SCALE 1:{map_scale:,.0f} the shipped network {fitting_name}, trained on the "
-                              "cells nearest that scale, fits better: choose it as the shading model.")
-        return self.models[name]
 
     def _water(self, parameters, context, feedback):
         """(file, layer name or None) of the water polygons that OGR reads, or (None, None)."""
@@ -303,6 +184,34 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         read = self.parameterAsInt if integer else self.parameterAsDouble
         return read(parameters, name, context)
 
+    def _value(self, parameter, parameters, context, layer):
+        """The core's value of a parameter of the table (None: left out)."""
+        name = parameter.processing_name
+        if parameter.kind in ("band", "number", "integer"):
+            return self._number(parameters, name, context, integer=parameter.kind != "number")
+        if parameter.kind == "choice":
+            return self.parameterAsEnumString(parameters, name, context)
+        if parameter.kind == "flag":
+            return self.parameterAsBoolean(parameters, name, context)
+        if parameter.kind == "extent":
+            return self._extent(parameters, context, layer)
+        raise ValueError(f"no reading for the parameter {name} of kind {parameter.kind}")
+
+    def _options(self, parameters, context, layer, feedback):
+        water, water_layer = self._water(parameters, context, feedback)
+        values = {"water": water, "water_layer": water_layer}
+        for parameter in ALGORITHM_PARAMETERS:
+            if parameter.option and parameter.name not in values:
+                value = self._value(parameter, parameters, context, layer)
+                values[parameter.name] = parameter.default if value is None else value
+        return ShadeOptions(**values)
+
+    def _model(self, parameters, context, options, report):
+        name = None if parameters.get("MODEL") in (None, "") else \
+            self.parameterAsEnumString(parameters, "MODEL", context)   # absent or NULL: the scale chooses
+        return choose_model(self.models, name, self.parameterAsFile(parameters, "MODEL_FILE", context) or None,
+                            options.map_scale, report)
+
     def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
         layer = self.parameterAsRasterLayer(parameters, "INPUT", context)
         if layer is None:
@@ -312,28 +221,10 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
             raise QgsProcessingException(f"The layer {layer.name()} is not a file raster (provider "
                                          f"{layer.providerType()}); save it as a GeoTIFF first.")
         output = self.parameterAsOutputLayer(parameters, "OUTPUT", context)
-        water, water_layer = self._water(parameters, context, feedback)
-        map_scale = self._number(parameters, "MAP_SCALE", context)
-        options = ShadeOptions(
-            band=self._number(parameters, "BAND", context, integer=True) or 1,
-            azimuth=self._number(parameters, "AZIMUTH", context),
-            k_min=self._number(parameters, "K_MIN", context), k_max=self._number(parameters, "K_MAX", context),
-            z_min=self._number(parameters, "Z_MIN", context), z_max=self._number(parameters, "Z_MAX", context),
-            cell_size=self._number(parameters, "CELL_SIZE", context),
-            blend=self.parameterAsInt(parameters, "BLEND", context),
-            tile_size=self._number(parameters, "TILE_SIZE", context, integer=True),
-            precision=self.parameterAsEnumString(parameters, "PRECISION", context),
-            aerial_perspective=self._number(parameters, "AERIAL_PERSPECTIVE", context),
-            contrast=self._number(parameters, "CONTRAST", context),
-            brightness=self._number(parameters, "BRIGHTNESS", context),
-            flat_detail=self._number(parameters, "FLAT_DETAIL", context),
-            water=water, water_layer=water_layer,
-            water_nodata=self.parameterAsBoolean(parameters, "WATER_NODATA", context),
-            extent=self._extent(parameters, context, layer), map_scale=map_scale,
-            device=self.parameterAsEnumString(parameters, "DEVICE", context))
+        options, report = self._options(parameters, context, layer, feedback), FeedbackReport(feedback)
         try:
-            model = self._model_path(parameters, context, map_scale, feedback)
-            result = shade_dem(layer.source(), output, model, options, FeedbackReport(feedback))
+            result = shade_dem(layer.source(), output, self._model(parameters, context, options, report), options,
+                               report)
         except ShadingError as error:
             raise QgsProcessingException(str(error)) from error
         except Cancelled:

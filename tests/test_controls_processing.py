@@ -508,3 +508,26 @@ def test_qgis_process_takes_every_control_as_text(plugin_folder, every_control, 
     _, results = shade_from_the_shell({**parameters, "WATER_NODATA": "true", "OUTPUT": output}, *plugin_folder)
     assert results["results"]["OUTPUT"] == output
     assert np.array_equal(pixels(output), pixels(expected)) and metadata(output) == metadata(expected)
+
+
+# --- what the dialog shows for a field left empty (issue 16, item 5) -----------------------------------
+
+
+SHOWN = {"AZIMUTH": 315, "AERIAL_PERSPECTIVE": 0, "CONTRAST": 1, "BRIGHTNESS": 0, "FLAT_DETAIL": 0}
+CHOSEN_FOR_YOU = ("K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "MAP_SCALE")
+
+
+def test_fields_with_a_neutral_value_show_it_and_shade_as_left_out(provider, volcano, plain, tmp_path):  # noqa: F811
+    """The dialog shows the value a control stands at (QGIS's GUI default); a run at it writes the same
+    bytes as a run with it left out. Fields that the run chooses from the DEM show none."""
+    algorithm = QgsApplication.processingRegistry().algorithmById("neuralhillshade:shade")
+    definitions = {name: algorithm.parameterDefinition(name) for name in (*SHOWN, *CHOSEN_FOR_YOU)}
+    assert {name: definitions[name].guiDefaultValueOverride() for name in SHOWN} == SHOWN
+    assert {name: definitions[name].guiDefaultValueOverride() for name in CHOSEN_FOR_YOU} == \
+        dict.fromkeys(CHOSEN_FOR_YOU, None)
+    # left out from a script or qgis_process, each stays empty: the core's own default
+    assert {name: definitions[name].defaultValue() for name in (*SHOWN, *CHOSEN_FOR_YOU)} == \
+        dict.fromkeys((*SHOWN, *CHOSEN_FOR_YOU))
+    shown = str(tmp_path / "shown.tif")
+    run({"INPUT": volcano, **SHOWN, "OUTPUT": shown})
+    assert open(shown, "rb").read() == open(plain, "rb").read()

@@ -198,6 +198,15 @@ def test_toolbox_dialog_has_short_labels_and_shows_real_defaults(toolbox_dialog)
     assert shown["K_MIN"][0] == "Lowest relative elevation K min (0-1) [optional]"
 
 
+def test_toolbox_dialog_shows_the_neutral_values_of_the_controls(toolbox_dialog):
+    """Where a control has a value that leaves the shading as the network draws it, the dialog shows
+    it (issue 16); "Not set" stays where the run chooses the value from the DEM."""
+    shown = json.loads(toolbox_dialog[0]["widgets"])
+    assert {name: shown[name][1] for name in ("AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL")} == \
+        {"AERIAL_PERSPECTIVE": "0.00", "CONTRAST": "1.00", "BRIGHTNESS": "0.00", "FLAT_DETAIL": "0.00"}
+    assert {shown[name][1] for name in ("K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "MAP_SCALE")} == {"Not set"}
+
+
 def test_toolbox_help_panel_shows_each_explanation_as_one_paragraph(toolbox_dialog):
     lines = json.loads(toolbox_dialog[0]["help"]).splitlines()
     assert lines[0] == "Neural hillshade" and lines[1].startswith("Draws a relief shading") and lines[1].endswith(".")

@@ -4,10 +4,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from relief_shading_plugin.core import ShadeOptions, ShadingError, TileGeometry, normalise_elevation, reflect
+from relief_shading_plugin.core.lattice import (SAMPLING_MARGIN, choose_tiles, computed_cells, lattice_polygon,
+                                                tiles_for_window)
 from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.rotation import Rotation
-from relief_shading_plugin.core.shade import (SAMPLING_MARGIN, choose_tiles, computed_cells, lattice_polygon,
-                                              tiles_for_window)
 from relief_shading_plugin.core.windows import Window, windows
 
 

@@ -1,9 +1,11 @@
-"""The Qt-free core of Neural Hillshade: numpy, GDAL, onnxruntime and pyproj only."""
-from .errors import Cancelled, ShadingError
-from .model import ReliefModel, load_model
+"""The Qt-free core of Neural Hillshade: numpy, GDAL, onnxruntime and pyproj only.
+
+Its public face is shade.py's, re-exported here: the adapters import `relief_shading_plugin.core`
+and nothing under it."""
+from .model import ReliefModel
 from .normalise import normalise_elevation
-from .shade import Report, ShadeOptions, ShadeResult, shade_dem
+from .shade import *  # noqa: F401,F403 (the public face)
+from .shade import __all__ as _public
 from .tiling import TileGeometry, reflect
 
-__all__ = ["Cancelled", "ReliefModel", "Report", "ShadeOptions", "ShadeResult", "ShadingError", "TileGeometry",
-           "load_model", "normalise_elevation", "reflect", "shade_dem"]
+__all__ = sorted([*_public, "ReliefModel", "TileGeometry", "normalise_elevation", "reflect"])

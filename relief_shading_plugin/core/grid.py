@@ -5,6 +5,7 @@ from dataclasses import dataclass
 from osgeo import osr
 
 from .errors import ShadingError
+from .parameters import named
 
 SQUARE_TOLERANCE = 0.01   # cells whose ground sides differ by less than 1 % count as square
 
@@ -82,7 +83,7 @@ def shading_grid(native, cells, cell_size_m=None):
     itself when its cells are already square and no cell size is asked for.
     """
     if cell_size_m is not None and not cell_size_m > 0:
-        raise ShadingError(f"CELL_SIZE must be a positive number of metres, not {cell_size_m}; leave it "
+        raise ShadingError(f"{named('cell_size')} must be a positive number of metres, not {cell_size_m}; leave it "
                            "empty to shade at the raster's own resolution.")
     square = abs(cells.x_m - cells.y_m) <= SQUARE_TOLERANCE * max(cells.x_m, cells.y_m)
     if cell_size_m is None:

@@ -17,6 +17,7 @@ import numpy as np
 # the exact commands that install onnxruntime by hand, into QGIS's Python or its profile (numpy held)
 from ..dependencies import install_hint as onnxruntime_install_hint
 from .errors import ShadingError
+from .parameters import named, parameter_named
 from .tiling import TileGeometry
 
 DEFAULT_MODEL = "neural_swisstopo_smr100"   # the network trained on swisstopo relief
@@ -44,7 +45,7 @@ def session_options(onnxruntime, threads=None):
     return options
 
 
-DEVICES = ("auto", "cpu", "gpu")
+DEVICES = parameter_named("device").choices
 # onnxruntime's GPU providers, preferred in this order: NVIDIA (onnxruntime-gpu), DirectX 12 on Windows
 # (onnxruntime-directml), Apple's Core ML (in onnxruntime's macOS build)
 GPU_PROVIDERS = {"CUDAExecutionProvider": "an NVIDIA GPU (CUDA)", "DmlExecutionProvider": "a DirectX 12 GPU "
@@ -72,12 +73,12 @@ def execution_providers(available, device="auto"):
     "cpu" the CPU only; "gpu" the first GPU it offers, else an error naming the package that brings one;
     "auto" that GPU where there is one, else the CPU. The CPU always comes last, for what a GPU lacks."""
     if device not in DEVICES:
-        raise ShadingError(f"DEVICE must be one of {', '.join(DEVICES)}, not {device!r}.")
+        raise ShadingError(f"{named('device')} must be one of {', '.join(DEVICES)}, not {device!r}.")
     gpus = [provider for provider in GPU_PROVIDERS if provider in available]
     if device == "gpu" and not gpus:
-        raise ShadingError("DEVICE is gpu, but this onnxruntime offers no GPU (only "
+        raise ShadingError(f"{named('device')} is gpu, but this onnxruntime offers no GPU (only "
                            f"{', '.join(available)}). To shade on a GPU, {gpu_package_hint()}; or choose "
-                           "DEVICE auto or cpu.")
+                           f"{named('device')} auto or cpu.")
     return ([] if device == "cpu" else gpus[:1]) + [CPU_PROVIDER]
 
 
@@ -164,7 +165,7 @@ def _training_relief(metadata, path):
 
 
 INT8_SUFFIX = ".int8.onnx"
-PRECISIONS = ("auto", "float", "int8")
+PRECISIONS = parameter_named("precision").choices
 
 
 def fast_int8_cpu():
@@ -211,9 +212,9 @@ def load_model(path, threads=None, device="auto"):
     except Exception as error:
         raise ShadingError(f"The model file {path} is not a readable ONNX model ({error}).") from error
     if device == "gpu" and session.get_providers()[0] not in GPU_PROVIDERS:
-        raise ShadingError(f"DEVICE is gpu and onnxruntime offers {providers[0]}, but it did not start (its "
-                           "libraries, such as CUDA 12 and cuDNN 9 for NVIDIA GPUs, may be missing; QGIS's log "
-                           "or the terminal shows onnxruntime's reason). Choose DEVICE auto or cpu.")
+        raise ShadingError(f"{named('device')} is gpu and onnxruntime offers {providers[0]}, but it did not start "
+                           "(its libraries, such as CUDA 12 and cuDNN 9 for NVIDIA GPUs, may be missing; QGIS's log "
+                           f"or the terminal shows onnxruntime's reason). Choose {named('device')} auto or cpu.")
     inputs, outputs = session.get_inputs(), session.get_outputs()
     if len(inputs) != 1 or len(outputs) != 1:
         raise ShadingError(f"The model {path} has {len(inputs)} inputs and {len(outputs)} outputs; "
@@ -271,5 +272,28 @@ def model_for_map_scale(models, map_scale):
         if "z_range" in metadata and "cell_size_m" in metadata:
             fits.append((abs(math.log(float(metadata["cell_size_m"]) / wanted)), path))
     if not fits:
-        raise ShadingError("No network among the models names its training cells; choose MODEL yourself.")
+        raise ShadingError(f"No network among the models names its training cells; choose {named('model')} "
+                           "yourself.")
     return min(fits)[1]
+
+
+def choose_model(models, name=None, path=None, map_scale=None, report=None):
+    """The model file of a run: `path` (MODEL_FILE) where given, else the shipped model `name` (MODEL) of
+    `models` (shipped_models()); with MODEL left out, the network for MAP_SCALE (model_for_map_scale),
+    or the default. `report` says which network the scale chose, or fits it better than the one named."""
+    if path:
+        return path
+    if not models:
+        raise ShadingError(f"No model is installed in the models folder; give {named('model_file')}.")
+    fitting = model_for_map_scale(models, map_scale) if map_scale is not None else None
+    fitting_name = fitting and os.path.basename(fitting)[:-len(".onnx")]
+    scale = fitting and f"{named('map_scale')} 1:{map_scale:,.0f}"
+    if name is None:
+        if fitting:
+            report.info(f"{named('model')} left out: for {scale}, the shipped network trained on the cells nearest "
+                        f"that scale, {fitting_name}.")
+        return fitting or next(iter(models.values()))
+    if fitting and fitting_name != name and name != "analytic_lambert":
+        report.info(f"For {scale} the shipped network {fitting_name}, trained on the cells nearest that scale, fits "
+                    "better: choose it as the shading model.")
+    return models[name]

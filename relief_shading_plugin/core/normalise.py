@@ -2,19 +2,20 @@
 import numpy as np
 
 from .errors import ShadingError
+from .parameters import named
 
 
 def check_k_range(k_min, k_max):
     if not (0.0 <= k_min <= 1.0 and 0.0 <= k_max <= 1.0):
-        raise ShadingError(f"K_MIN ({k_min}) and K_MAX ({k_max}) must lie between 0 and 1.")
+        raise ShadingError(f"{named('k_min')} ({k_min}) and {named('k_max')} ({k_max}) must lie between 0 and 1.")
     if k_min >= k_max:
-        raise ShadingError(f"K_MIN ({k_min}) must be smaller than K_MAX ({k_max}).")
+        raise ShadingError(f"{named('k_min')} ({k_min}) must be smaller than {named('k_max')} ({k_max}).")
 
 
 def check_z_range(z_min, z_max):
     if z_min >= z_max:
-        raise ShadingError(f"Z_MIN ({z_min}) must be smaller than Z_MAX ({z_max}); leave both empty "
-                           "to use the raster's own elevation range.")
+        raise ShadingError(f"{named('z_min')} ({z_min}) must be smaller than {named('z_max')} ({z_max}); leave "
+                           "both empty to use the raster's own elevation range.")
 
 
 EXAGGERATION_POWER = 1 / 3   # coarser cells: relief exaggerated by the cube root of the cell ratio

@@ -62,10 +62,10 @@ class Elevations:
     read by the thread that prepares tiles and by the one that writes windows; GDAL lets one thread at
     a time use a dataset, hence the lock."""
 
-    def __init__(self, dataset, band_index, workdir):
+    def __init__(self, dataset, band_index, workdir, water=None):
         self._lock = threading.Lock()
         self._keep = [dataset]
-        self.water = None   # water.Water, whose cells read as their body's level
+        self.water = water   # water.Water, whose cells read as their body's level
         self.band = dataset.GetRasterBand(band_index)
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
         self.z_min, self.z_max, self.missing = self._range()
@@ -123,6 +123,64 @@ class Elevations:
         if not self.missing:
             return np.ones((rows, cols), bool)
         return self.band_values(row, col, rows, cols)[1]
+
+
+class _RegionBand:
+    """A band read with its cells shifted: cell (r, c) is the band's (r - row, c - col). So a copy of a
+    region of a raster reads in the whole raster's cells (row, col: the region's corner), and an area
+    of a raster reads as a band of its own (minus the area's corner). Cells beyond the band fail to
+    read (GDAL: access window out of range), never return other cells."""
+
+    def __init__(self, band, row, col):
+        self.band, self.row, self.col = band, row, col
+
+    def ReadAsArray(self, col, row, cols, rows):  # noqa: N802 (GDAL's names, as Elevations reads bands)
+        return self.band.ReadAsArray(col - self.col, row - self.row, cols, rows)
+
+    def GetMaskBand(self):  # noqa: N802
+        return _RegionBand(self.band.GetMaskBand(), self.row, self.col)
+
+
+class PlannedElevations(Elevations):
+    """Elevations as a process that shades one area sees them: lowest, highest and nodata cells from
+    the plan's one scan of the whole raster (`scanned`), and holes filled only around `region` (a
+    Window of the cells read; None: nothing is read, as in planning), in `workdir`. GDAL's fill looks
+    at most FILL_DISTANCE cells away along rows and columns, so filling the region grown by that much
+    gives its cells the values that the fill of the whole raster gives them."""
+
+    def __init__(self, dataset, band_index, scanned, region=None, workdir=None, water=None):
+        self._scanned, self._region = scanned, region
+        super().__init__(dataset, band_index, workdir, water)
+
+    def _range(self):
+        return self._scanned
+
+    def _fill(self, dataset, band_index, workdir):
+        if self._region is None:
+            return None
+        region = self._region
+        top, left = max(0, region.row - FILL_DISTANCE), max(0, region.col - FILL_DISTANCE)
+        bottom = min(self.height, region.row + region.height + FILL_DISTANCE)
+        right = min(self.width, region.col + region.width + FILL_DISTANCE)
+        view = gdal.Translate("", dataset, format="VRT", bandList=[band_index],
+                              srcWin=[left, top, right - left, bottom - top])
+        self._keep.append(view)
+        return _RegionBand(super()._fill(view, 1, workdir), top, left)
+
+
+class _AreaScan(Elevations):
+    """Planning's scan (Elevations._range) of one area of a band, read as a band of its own. It only
+    scans: an area may lack data where the raster does not, and it fills nothing."""
+
+    def __init__(self, band, area):   # not the base's, which would refuse an area without data
+        self.band = _RegionBand(band, -area.row, -area.col)
+        self.height, self.width = area.height, area.width
+
+
+def scan_area(dataset, band_index, area):
+    """(lowest, highest elevation, nodata cells) of the cells of `area` (a Window). The scan of a whole
+    raster, split into areas, is their lowest lowest, highest highest and summed nodata cells."""
+    return _AreaScan(dataset.GetRasterBand(band_index), area)._range()
 
 
 def resampled(dataset, band_index, grid, workdir):

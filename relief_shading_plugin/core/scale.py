@@ -7,6 +7,7 @@ a printed relief, so finer cells add work, not detail, and coarser ones blur lan
 still shows.
 """
 from .errors import ShadingError
+from .parameters import named
 
 MAP_CELL_MM = 0.1
 
@@ -14,7 +15,8 @@ MAP_CELL_MM = 0.1
 def cell_size_for_scale(map_scale):
     """Metres on the ground of a 0.1 mm cell on a map of scale 1:map_scale."""
     if not map_scale > 0:
-        raise ShadingError(f"MAP_SCALE must be the scale's denominator, e.g. 250000 for 1:250,000, not {map_scale}.")
+        raise ShadingError(f"{named('map_scale')} must be the scale's denominator, e.g. 250000 for 1:250,000, not "
+                           f"{map_scale}.")
     return map_scale * MAP_CELL_MM / 1000.0
 
 
@@ -22,8 +24,8 @@ def cell_size_from_scale(map_scale, dem_cell_m):
     """(cell size in metres, the reason in words) for MAP_SCALE with CELL_SIZE left empty: the rule,
     but never finer than the DEM's own cells (finer cells add no terrain)."""
     wanted = cell_size_for_scale(map_scale)
-    rule = (f"MAP_SCALE 1:{map_scale:,.0f} asks for cells of {wanted:.4g} m ({MAP_CELL_MM:g} mm on the map, "
-            "the proportion of the swisstopo relief the network learnt from: 1:100,000 on 10 m cells)")
+    rule = (f"{named('map_scale')} 1:{map_scale:,.0f} asks for cells of {wanted:.4g} m ({MAP_CELL_MM:g} mm on the "
+            "map, the proportion of the swisstopo relief the network learnt from: 1:100,000 on 10 m cells)")
     if wanted < dem_cell_m:
         return None, f"{rule}; the DEM's cells of {dem_cell_m:.4g} m are coarser, so it is shaded on its own cells."
     return wanted, f"{rule}: the DEM is resampled to them."

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ShadingError
+from .parameters import named
 
 SIZE_MULTIPLE = 32   # five 2x poolings
 
@@ -29,7 +30,7 @@ class TileGeometry:
             raise ShadingError(f"The output tile ({self.output_size}) must be the centre of the input tile "
                                f"({self.input_size}), with the same border on every side.")
         if not 0 <= self.blend <= self.output_size // 2:
-            raise ShadingError(f"BLEND ({self.blend}) must be between 0 and half the output tile "
+            raise ShadingError(f"{named('blend')} ({self.blend}) must be between 0 and half the output tile "
                                f"({self.output_size // 2} cells).")
 
     @property

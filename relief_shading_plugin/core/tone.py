@@ -12,6 +12,7 @@ import numpy as np
 
 from .errors import ShadingError
 from .normalise import normalise_elevation
+from .parameters import group, named
 from .slope import horn_gradients, lambert
 
 # relative elevations at which the network's tone of flat land is measured (interpolated between)
@@ -22,9 +23,9 @@ GENTLE, STEEP = 2.0, 10.0
 DETAIL_EXAGGERATION = 4.0
 DETAIL_ALTITUDE = 45.0
 
-LIMITS = {"aerial_perspective": (-1.0, 1.0), "contrast": (0.1, 10.0), "brightness": (-1.0, 1.0),
-          "flat_detail": (0.0, 1.0)}
-NEUTRAL = {"aerial_perspective": 0.0, "contrast": 1.0, "brightness": 0.0, "flat_detail": 0.0}
+# the controls' ranges, and the values that leave the network's shading as it is (the parameter table's)
+LIMITS = {control.name: (control.minimum, control.maximum) for control in group("tone")}
+NEUTRAL = {control.name: control.shown for control in group("tone")}
 
 
 def check_controls(options):
@@ -32,7 +33,7 @@ def check_controls(options):
     for name, (low, high) in LIMITS.items():
         value = getattr(options, name)
         if value is not None and not (low <= value <= high):
-            raise ShadingError(f"{name.upper()} must lie between {low:g} and {high:g}, not {value:g}; leave it "
+            raise ShadingError(f"{named(name)} must lie between {low:g} and {high:g}, not {value:g}; leave it "
                                f"empty (or {NEUTRAL[name]:g}) for the network's own tones.")
 
 

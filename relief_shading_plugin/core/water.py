@@ -13,6 +13,7 @@ import numpy as np
 from osgeo import gdal, ogr, osr
 
 from .errors import Cancelled, ShadingError
+from .parameters import named
 from .raster_io import CHUNK_ROWS
 
 SHORE_PERCENTILE = 10   # of the elevations of the land cells along a body's edge: its water level
@@ -56,15 +57,15 @@ def _layer(path, layer_name):
     else:
         reason = ""
     if source is None:
-        raise ShadingError(f"WATER {path} cannot be read as vector data{reason}. Choose polygons of lakes or "
-                           "sea in a format GDAL reads, such as GeoPackage or Shapefile.")
+        raise ShadingError(f"{named('water')} {path} cannot be read as vector data{reason}. Choose polygons of "
+                           "lakes or sea in a format GDAL reads, such as GeoPackage or Shapefile.")
     layer = source.GetLayerByName(layer_name) if layer_name else source.GetLayer(0)
     if layer is None:
-        raise ShadingError(f"WATER {path} has no layer {layer_name!r}; its layers are "
+        raise ShadingError(f"{named('water')} {path} has no layer {layer_name!r}; its layers are "
                            + ", ".join(source.GetLayer(i).GetName() for i in range(source.GetLayerCount())) + ".")
     if ogr.GT_Flatten(layer.GetGeomType()) not in POLYGONS:
-        raise ShadingError(f"WATER {path} holds {ogr.GeometryTypeToName(layer.GetGeomType())} geometries, not "
-                           "polygons: give the outlines of lakes or sea as polygons.")
+        raise ShadingError(f"{named('water')} {path} holds {ogr.GeometryTypeToName(layer.GetGeomType())} "
+                           "geometries, not polygons: give the outlines of lakes or sea as polygons.")
     return source, layer
 
 
