@@ -57,10 +57,10 @@ class Tone:
     azimuth: float
     cell_m: float
     flat: tuple                    # flat_tones at FLAT_LEVELS
-    aerial_perspective: float = 0.0
-    contrast: float = 1.0
-    brightness: float = 0.0
-    flat_detail: float = 0.0
+    aerial_perspective: float = NEUTRAL["aerial_perspective"]
+    contrast: float = NEUTRAL["contrast"]
+    brightness: float = NEUTRAL["brightness"]
+    flat_detail: float = NEUTRAL["flat_detail"]
 
     @classmethod
     def of(cls, options, model, z_range, k_range, azimuth, cell_m, needed=False):
