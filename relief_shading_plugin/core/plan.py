@@ -11,7 +11,7 @@ from .errors import ShadingError
 from .grid import Grid, ground_cells, metres_per_cell, native_grid, shading_grid
 from .lattice import SAMPLING_MARGIN, area_windows, choose_tiles, read_region
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range
-from .parameters import named
+from .parameters import named, parameter_named
 from .raster_io import PlannedElevations, resampled
 from .rotation import Rotation
 from .scale import cell_size_from_scale
@@ -64,9 +64,11 @@ def check_options(options):
     """Refuse ranges and controls that cannot be shaded, before any work."""
     if options.k_min is not None and options.k_max is not None:
         check_k_range(options.k_min, options.k_max)
-    for k in (options.k_min, options.k_max):
-        if k is not None and not 0.0 <= k <= 1.0:
-            raise ShadingError(f"{named('k_min')} and {named('k_max')} must lie between 0 and 1, not {k}.")
+    for name in ("k_min", "k_max"):
+        k, low, high = getattr(options, name), parameter_named(name).minimum, parameter_named(name).maximum
+        if k is not None and not low <= k <= high:
+            raise ShadingError(f"{named('k_min')} and {named('k_max')} must lie between {low:g} and {high:g}, "
+                               f"not {k}.")
     if (options.z_min is None) != (options.z_max is None):
         raise ShadingError(f"Give both {named('z_min')} and {named('z_max')}, or neither (then the raster's own "
                            "range is used).")
