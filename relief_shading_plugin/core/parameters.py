@@ -9,7 +9,7 @@ so each adapter's user reads the name it typed (see naming).
 import contextlib
 import contextvars
 
-from .parameter_table import KINDS, PARAMETERS, Parameter  # noqa: F401 (the table's names, here for the adapters)
+from .parameter_table import PARAMETERS
 
 PROCESSING, SHELL = "processing", "shell"   # the namings: Processing's NAME, the command line's --name
 _naming = contextvars.ContextVar("naming", default=PROCESSING)

@@ -18,16 +18,15 @@ from dataclasses import dataclass
 from .blocks import write_shading
 from .errors import Cancelled, ShadingError
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
-from .parameters import PARAMETERS, PROCESSING, SHELL, group, named, naming, parameter_named
-from .parameter_table import CARTOGRAPHIC_LIGHT, WINDOW
+from .parameter_table import WINDOW
+from .parameters import PARAMETERS, SHELL, named, naming
 from .plan import ShadingPlan, check_options, plan_shading
 from .raster_io import PlannedElevations, gdal_exceptions, open_elevation, refuse_overwriting, scan_area
 from .windows import Window, cut
 
-__all__ = ["CARTOGRAPHIC_LIGHT", "Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "PROCESSING",
-           "Report", "SHELL", "ShadeOptions", "ShadeResult", "ShadingError", "ShadingPlan", "WINDOW", "Window",
-           "choose_model", "cut", "gdal_exceptions", "group", "load_model", "named", "naming", "parameter_named",
-           "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
+__all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
+           "ShadeResult", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut", "gdal_exceptions",
+           "load_model", "named", "naming", "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
 
 
 class Report:
