@@ -2,6 +2,7 @@
 preview extent, cells from the map scale, and where the network runs."""
 import math
 import os
+import re
 
 import numpy as np
 import onnxruntime
@@ -9,20 +10,24 @@ import pytest
 from osgeo import gdal, ogr, osr
 from scipy import ndimage
 
-from rasters import ROOT, dem, read
+from rasters import ROOT, dem, read, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import Cancelled, ShadeOptions, ShadingError, shade_dem
 from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers, load_model,
                                               model_for_map_scale, shipped_models)
 from relief_shading_plugin.core.scale import cell_size_for_scale
 from relief_shading_plugin.core.slope import horn_gradients
-from relief_shading_plugin.core.tone import STEEP
 from scripts.water_polygons import INTERLAKEN_LAKES, KATTEGAT_SEA, water_polygons
 
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
 BORDER = load_model(NETWORK).info.tiles.border
 INTERLAKEN = os.path.join(ROOT, "..", "shared", "data", "interlaken", "dem_terraintiles_25m.tif")
 TONES = {"aerial_perspective": 0.6, "contrast": 1.5, "brightness": 0.4, "flat_detail": 1.0}
+# the README's figures, stated here rather than taken from the code under test
+FLAT_GREY = (1 + 254 * 0.77, 1 + 254 * 0.80)   # "the network's grey of flat land ... 0.77 - 0.80", as grey levels
+INTERLAKEN_WATER = 197        # "the water's tone has std 0 (one grey level, 197)"
+FLAT_DETAIL_STEEP = 10.0      # degrees: "fading smoothly to none at 10°"
+BLACK, WHITE = 1, 255         # shading 0 and 1 as grey levels (0 is nodata)
 
 
 def shaded(tmp_path, source, name="out", report=None, **options):
@@ -88,11 +93,25 @@ def test_aerial_perspective_crisps_peaks_and_lets_valleys_recede(tmp_path, amoun
         assert peaks < 0.85 and valleys > 1.15, (peaks, valleys)
 
 
-def test_contrast_pivots_on_the_tone_of_flat_land(lakes, tmp_path):
+@pytest.mark.parametrize("control", [{"contrast": 2.0}, {"aerial_perspective": 1.0}, {"aerial_perspective": -1.0}],
+                         ids=["contrast", "aerial", "aerial-reversed"])
+def test_contrast_and_aerial_perspective_pivot_on_flat_lands_grey(tmp_path, control):
+    """A plain (Dallas) keeps its grey, the network's grey of flat land: at CONTRAST 2 its mean stays at
+    198.5 (197.7 without), not white, while its departures from that grey grow."""
+    source = dem("dallas_flat_lowland_3arcsec")
+    plain, changed = shaded(tmp_path, source, "plain"), shaded(tmp_path, source, **control)
+    assert FLAT_GREY[0] - 2 < plain.mean() < FLAT_GREY[1] + 2
+    assert abs(changed.mean() - plain.mean()) < 1.5 and (changed == WHITE).mean() < 0.001, changed.mean()
+    if "contrast" in control:
+        assert np.std(changed) > 1.8 * np.std(plain)
+    else:   # the plain's lowest cells flatten or sharpen opposite to its highest
+        assert not np.array_equal(changed, plain)
+
+
+def test_contrast_strengthens_the_relief_of_mountains(lakes, tmp_path):
     water = shaded(tmp_path, INTERLAKEN, "water", water=lakes)
     strong = shaded(tmp_path, INTERLAKEN, "strong", water=lakes, contrast=2.0)
     lake = read(shaded_nodata(tmp_path, lakes))[0] == 0
-    assert np.array_equal(strong[lake], water[lake]), "lakes keep the network's even grey"
     assert np.std(strong[~lake]) > 1.6 * np.std(water[~lake])
 
 
@@ -102,12 +121,28 @@ def shaded_nodata(tmp_path, lakes):
     return path
 
 
-def test_brightness_keeps_black_and_white_and_lightens_the_rest(helens, helens_default, tmp_path):
+def test_brightness_lightens_the_middle_tones(helens, helens_default, tmp_path):
     light = shaded(tmp_path, helens, brightness=0.4)
     data = helens_default > 0
-    assert light[data].mean() > helens_default[data].mean() + 10
-    assert np.all(light[helens_default == 255] == 255) and np.all(light[data] >= helens_default[data])
+    assert light[data].mean() > helens_default[data].mean() + 10 and np.all(light[data] >= helens_default[data])
     assert np.array_equal(light == 0, helens_default == 0), "nodata stays nodata"
+
+
+@pytest.mark.parametrize("brightness", [0.8, -0.8])
+def test_brightness_keeps_black_black_and_white_white(models, tmp_path, brightness):
+    """On a shading that holds both black and white (the identity model shades each cell with its
+    elevation, a ramp from below Z_MIN to above Z_MAX), BRIGHTNESS keeps black and white and raises the
+    tones between to the power 2^-b."""
+    ramp = write_dem(tmp_path / "ramp.tif", np.tile(np.linspace(-500.0, 1500.0, 300), (200, 1)))
+    z = read(ramp)[0].astype(float)
+    path = str(tmp_path / "curved.tif")
+    shade_dem(ramp, path, models["identity"], ShadeOptions(z_min=0, z_max=1000, brightness=brightness))
+    curved = read(path)[0].astype(int)
+    black, white = z <= 0, z >= 1000
+    assert black.sum() > 10000 and white.sum() > 10000
+    assert np.all(curved[black] == BLACK) and np.all(curved[white] == WHITE)
+    expected = BLACK + (WHITE - BLACK) * np.clip(z / 1000, 0, 1) ** (2.0 ** -brightness)
+    assert np.abs(curved - expected).max() <= 1
 
 
 def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(tmp_path):
@@ -115,7 +150,7 @@ def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(
     assert np.std(shaded(tmp_path, lowland, flat_detail=1.0)) > 2 * np.std(shaded(tmp_path, lowland, "plain"))
     plain, detail = shaded(tmp_path, mountains, "plain_m"), shaded(tmp_path, mountains, "detail_m", flat_detail=1.0)
     p, q = horn_gradients(np.pad(read(mountains)[0].astype(float), 1, mode="reflect"), 30.0)
-    steep = np.degrees(np.arctan(np.hypot(p, q))) >= STEEP
+    steep = np.degrees(np.arctan(np.hypot(p, q))) >= FLAT_DETAIL_STEEP
     assert steep.mean() > 0.5 and np.array_equal(detail[steep], plain[steep])
     assert not np.array_equal(detail[~steep], plain[~steep])
 
@@ -138,6 +173,66 @@ def test_water_is_one_even_tone_and_far_shading_is_unchanged(lakes, tmp_path, ca
     assert any(message.startswith("Water: ") and "shore level" in message for message in log.infos)
 
 
+def water_levels(log):
+    """The bodies' levels from the log's line: "Water: ... flattened to their shore level (555.98, ... m)"."""
+    line = next(message for message in log.infos if message.startswith("Water: "))
+    return [float(level) for level in re.search(r"shore level \(([^)]*) m\)", line).group(1).split(", ")]
+
+
+def lake_outline(lakes, tmp_path, index, grow_m=0.0):
+    """One lake of `lakes` (by size, largest first), its outline drawn `grow_m` metres too large."""
+    source = ogr.Open(lakes)
+    layer = source.GetLayer(0)
+    shapes = sorted((feature.GetGeometryRef().Clone() for feature in layer), key=lambda shape: -shape.GetArea())
+    path = str(tmp_path / f"lake{index}_{grow_m:g}.gpkg")
+    out = ogr.GetDriverByName("GPKG").CreateDataSource(path)
+    written = out.CreateLayer("water", layer.GetSpatialRef(), ogr.wkbMultiPolygon)
+    feature = ogr.Feature(written.GetLayerDefn())
+    feature.SetGeometry(ogr.ForceToMultiPolygon(shapes[index].Buffer(grow_m) if grow_m else shapes[index]))
+    written.CreateFeature(feature)
+    out = None
+    return path
+
+
+def test_water_takes_flat_lands_grey_at_its_level(lakes, tmp_path):
+    """The README: water is one even tone, flat land's grey at its level: 197 on the Interlaken lakes, the
+    grey the network gives the lakes' own nearly flat surface in the DEM without WATER; through BRIGHTNESS's
+    curve like every tone."""
+    lake = read(shaded_nodata(tmp_path, lakes))[0] == 0
+    plain, water = shaded(tmp_path, INTERLAKEN, "plain"), shaded(tmp_path, INTERLAKEN, "water", water=lakes)
+    assert np.all(water[lake] == INTERLAKEN_WATER) and abs(np.median(plain[lake]) - INTERLAKEN_WATER) <= 1
+    light = shaded(tmp_path, INTERLAKEN, "light", water=lakes, brightness=0.4)
+    curve = BLACK + (WHITE - BLACK) * ((INTERLAKEN_WATER - BLACK) / (WHITE - BLACK)) ** (2.0 ** -0.4)
+    assert np.all(light[lake] == round(curve))
+
+
+def test_a_lakes_level_is_the_10th_percentile_of_its_shore(lakes, tmp_path):
+    """The README: a body's level is the 10th percentile of the DEM along its shore, the land cells next
+    to it (4 neighbours)."""
+    z = read(INTERLAKEN)[0].astype(float)
+    for index in range(2):
+        log, path = Recorder(), lake_outline(lakes, tmp_path, index)
+        shade_dem(INTERLAKEN, str(tmp_path / "nodata.tif"), NETWORK, ShadeOptions(water=path, water_nodata=True),
+                  log)
+        lake = read(tmp_path / "nodata.tif")[0] == 0
+        shore = ndimage.binary_dilation(lake, ndimage.generate_binary_structure(2, 1)) & ~lake
+        assert water_levels(log) == [pytest.approx(np.percentile(z[shore], 10), abs=0.006)]
+
+
+def test_a_lake_drawn_3_cells_too_large_still_gets_the_lakes_level(lakes, tmp_path):
+    """The README's reason for a low percentile of the shore: the largest lake (its surface at 556.5 m in the
+    DEM), drawn 75 m (3 cells) too large, its shore running up the slopes to 600 m and more, still gets
+    a level within 5 m of the lake's."""
+    z = read(INTERLAKEN)[0].astype(float)
+    nodata = str(tmp_path / "nodata.tif")
+    shade_dem(INTERLAKEN, nodata, NETWORK, ShadeOptions(water=lake_outline(lakes, tmp_path, 0), water_nodata=True))
+    surface = np.median(z[read(nodata)[0] == 0])
+    log = Recorder()
+    shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK,
+              ShadeOptions(water=lake_outline(lakes, tmp_path, 0, grow_m=75.0)), log)
+    assert abs(water_levels(log)[0] - surface) < 5.0, (water_levels(log), surface)
+
+
 def test_water_in_another_crs_lies_where_it_should(lakes, tmp_path):
     """The lakes of a Swiss DEM (EPSG:2056) given in longitude and latitude burn the same cells."""
     geographic = str(tmp_path / "lakes_wgs84.gpkg")
@@ -148,7 +243,7 @@ def test_water_in_another_crs_lies_where_it_should(lakes, tmp_path):
     path = str(tmp_path / "there.tif")
     shade_dem(INTERLAKEN, path, NETWORK, ShadeOptions(water=geographic, water_nodata=True))
     there = read(path)[0] == 0
-    assert (here != there).sum() <= 0.01 * here.sum()
+    assert here.sum() > 10000 and np.array_equal(here, there)
 
 
 def test_water_that_is_not_polygons_or_misses_the_dem_is_said(lakes, tmp_path):
@@ -181,6 +276,38 @@ def test_a_preview_extent_shades_exactly_those_cells_of_the_whole_run(helens, tm
     assert dataset.GetGeoTransform() == (x0 + 50 * cell, cell, 0, y0 - 99 * cell, 0, -cell)
     assert preview.shape == (202, 200) and np.array_equal(preview, whole[99:301, 50:250])
     assert any(f"Shading {202 * 200:,} cells (the extent" in message for message in log.infos)
+
+
+def test_a_preview_reads_and_fills_only_the_cells_it_needs(san_gabriel, models, tmp_path, monkeypatch):
+    """The README: a preview "reads, fills and shades only what those cells need". A 100 x 100 preview of a
+    3600 x 1929 DEM with holes: besides the one scan of every cell for the elevation range (whole rows),
+    its reads and its fill of holes stay within a corner of the DEM around the extent."""
+    source = str(tmp_path / "large.tif")
+    gdal.Warp(source, san_gabriel, width=3600, height=1929, resampleAlg="bilinear", outputType=gdal.GDT_Float32,
+              dstNodata=-9999, creationOptions=["TILED=YES"])
+    dataset = gdal.Open(source, gdal.GA_Update)
+    dataset.GetRasterBand(1).WriteArray(np.full((40, 3600), -9999, np.float32), 0, 1000)   # a strip of holes
+    x0, cell, _, y0, _, _ = dataset.GetGeoTransform()
+    dataset = None
+    reads, filled = [], []
+    read_array, fill_nodata = gdal.Band.ReadAsArray, gdal.FillNodata
+
+    def counted_read(band, xoff=0, yoff=0, xsize=None, ysize=None, *args, **kwargs):
+        reads.append((band.XSize, xoff, yoff, xsize or band.XSize, ysize or band.YSize))
+        return read_array(band, xoff, yoff, xsize, ysize, *args, **kwargs)
+
+    def counted_fill(band, *args, **kwargs):
+        filled.append(band.XSize * band.YSize)
+        return fill_nodata(band, *args, **kwargs)
+
+    monkeypatch.setattr(gdal.Band, "ReadAsArray", counted_read)
+    monkeypatch.setattr(gdal, "FillNodata", counted_fill)
+    extent = (x0 + 1000 * cell, y0 - 1050 * cell, x0 + 1100 * cell, y0 - 950 * cell)
+    shade_dem(source, str(tmp_path / "preview.tif"), models["lambert"], ShadeOptions(extent=extent, tile_size=256))
+    cells = 3600 * 1929
+    assert filled and sum(filled) < cells / 5, (filled, cells)
+    windows = [read for read in reads if read[3] != read[0]]   # not whole rows: not the scan
+    assert windows and sum(w * h for *_, w, h in windows) < cells / 5, sum(w * h for *_, w, h in windows)
 
 
 def test_an_extent_off_the_dem_is_refused(helens, tmp_path):

@@ -166,6 +166,49 @@ def test_a_cancelled_cluster_run_leaves_nothing(cluster, terrain, tmp_path):
         assert not any(client.processing().values()), "the run's tasks are cancelled"
 
 
+# run on each worker: the block at the raster's corner fails its first FAILURES tries, as a flaky disk would
+FLAKY_BLOCK = """
+import os
+from neural_hillshade_cli import cluster
+cluster.unpatched_shade_area = getattr(cluster, "unpatched_shade_area", cluster.shade_area)
+
+def flaky(plan, model, area, path):
+    if (area.row, area.col) == (0, 0) and len(os.listdir(TRIES)) < FAILURES:
+        try_number = len(os.listdir(TRIES)) + 1
+        open(os.path.join(TRIES, str(try_number)), "w").close()
+        raise OSError(f"the disk went away (try {try_number})")
+    return cluster.unpatched_shade_area(plan, model, area, path)
+
+cluster.shade_area = flaky
+"""
+UNPATCHED = "from neural_hillshade_cli import cluster\ncluster.shade_area = cluster.unpatched_shade_area"
+
+
+@pytest.mark.parametrize("failures", [2, 3])
+def test_a_failing_task_is_retried_twice(cluster, terrain, tmp_path, failures):
+    """The README: "A task that fails is retried twice": a block that fails twice is shaded on its third
+    try and the run gives the core's shading; one that fails three times fails the run with its error."""
+    piece = str(tmp_path / "piece.tif")
+    gdal.Translate(piece, terrain, srcWin=[100, 200, 500, 300])
+    tries = tmp_path / "tries"
+    tries.mkdir()
+    output = tmp_path / "out" / "shading.tif"
+    output.parent.mkdir()
+    with cluster.client() as client:
+        client.run(exec, FLAKY_BLOCK, {"TRIES": str(tries), "FAILURES": failures})
+        try:
+            done = cli("--model-file", LAMBERT, "--scheduler", cluster.address, "--block-size", 256, piece, output)
+        finally:
+            client.run(exec, UNPATCHED, {})
+    assert sorted(os.listdir(tries)) == [str(n + 1) for n in range(failures)]
+    if failures == 2:
+        assert done.returncode == 0, done.stderr
+        assert_same_shading(output, core(piece, tmp_path))
+    else:
+        assert done.returncode != 0 and "the disk went away (try 3)" in done.stderr, done.stderr
+        assert os.listdir(output.parent) == []
+
+
 def test_the_result_does_not_depend_on_the_block_size(cluster, terrain, tmp_path):
     """Blocks of 150 cells (each tile shaded by many blocks) and one block for the whole raster."""
     piece = str(tmp_path / "piece.tif")
