@@ -1,10 +1,12 @@
 """Bad input: a clear error naming the problem and the fix, and nothing left behind."""
+import glob
 import os
 import subprocess
 import sys
 
 import numpy as np
 import onnx
+import onnxruntime
 import pytest
 from onnx import TensorProto, helper
 
@@ -131,9 +133,39 @@ def test_missing_and_corrupt_model(san_gabriel, tmp_path, out_dir):
     fails(san_gabriel, out_dir, "is not a readable ONNX model", model=str(corrupt))
 
 
-def test_the_shipped_model_fits_the_contract():
-    model = load_model(LAMBERT)
-    assert model.info.tiles.input_size % 32 == 0 and model.info.light_azimuth == 315
+CONTRACT_METADATA = {"name", "description", "input_tile_size", "output_tile_size", "cell_size_m", "light_azimuth",
+                     "k_min", "k_max", "attribution", "license"}   # the README's model contract
+NETWORKS = sorted(glob.glob(os.path.join(os.path.dirname(LAMBERT), "neural_*.onnx")))
+
+
+@pytest.mark.parametrize("path", NETWORKS, ids=[os.path.basename(path)[:-5] for path in NETWORKS])
+def test_the_shipped_networks_fit_the_contract(path, san_gabriel):
+    """The README's contract and the model card: one float32 input N x 1 x H x W, one output, the central
+    crop (256 -> 156 cells on 10 m, 192 -> 92 on 25 m: a border of 50) with shading in [0, 1], light from
+    315 degrees, the metadata named; any H and W that are multiples of 32, a batch of two tiles as each alone."""
+    assert len(NETWORKS) == 2
+    graph = onnx.load(path, load_external_data=False)
+    (given,), (shading,) = graph.graph.input, graph.graph.output
+    for tensor in (given, shading):
+        assert tensor.type.tensor_type.elem_type == TensorProto.FLOAT
+        assert len(tensor.type.tensor_type.shape.dim) == 4 and tensor.type.tensor_type.shape.dim[1].dim_value == 1
+    metadata = {prop.key: prop.value for prop in graph.metadata_props}
+    assert CONTRACT_METADATA <= set(metadata)
+    coarse = path.endswith("_25m.onnx")
+    size, crop = (192, 92) if coarse else (256, 156)
+    assert (metadata["input_tile_size"], metadata["output_tile_size"], metadata["light_azimuth"]) == \
+        (str(size), str(crop), "315")
+    assert float(metadata["cell_size_m"]) == (25 if coarse else 10)
+    session = onnxruntime.InferenceSession(path, providers=["CPUExecutionProvider"])
+    z = read(san_gabriel)[0][:320, :288].astype(np.float32)
+    tiles = np.stack([z[:size, :size], z[320 - size:, 288 - size:]])[:, None]
+    tiles = (tiles - z.min()) / (z.max() - z.min())
+    both = session.run(None, {given.name: tiles})[0]
+    assert both.shape == (2, 1, crop, crop) and both.min() >= 0 and both.max() <= 1 and both.std() > 0.02
+    alone = session.run(None, {given.name: tiles[1:]})[0]
+    np.testing.assert_allclose(both[1:], alone, atol=1e-5)
+    larger = session.run(None, {given.name: np.pad(tiles[:1], ((0, 0), (0, 0), (0, 64), (0, 32)), mode="reflect")})[0]
+    assert larger.shape == (1, 1, crop + 64, crop + 32)
 
 
 def test_missing_onnxruntime_names_the_install_command():

@@ -13,6 +13,8 @@ from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingExcept
 from qgis.PyQt.QtGui import QPainter
 
 from rasters import crop_dem, dem, read, write_dem
+from relief_shading_plugin.core import ShadeOptions, shade_dem
+from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.provider import NeuralHillshadeProvider
 from relief_shading_plugin.shade_algorithm import HELPS, ShadeAlgorithm
 
@@ -88,7 +90,10 @@ def test_batch_of_two_dems(provider, tmp_path):
             (dem("dallas_flat_lowland_3arcsec"), tmp_path / "dallas.tif")]
     for source, output in rows:
         run({"INPUT": source, "K_MAX": 0.5, "OUTPUT": str(output)})
-    for source, output in rows:
+    for source, output in rows:   # each row as the core shades that DEM alone: nothing carried over
+        alone = str(output.with_name("alone.tif"))
+        shade_dem(source, alone, shipped_models()["neural_swisstopo_smr100"], ShadeOptions(k_max=0.5))
+        assert np.array_equal(read(output)[0], read(alone)[0])
         assert gdal.Open(str(output)).GetSpatialRef().IsSame(gdal.Open(source).GetSpatialRef())
 
 

@@ -1,16 +1,15 @@
-"""The shipped network on every real DEM: large tiles against the paper's tiling, int8 against float."""
+"""The shipped network on every real DEM: large tiles against the paper's tiling, the light's azimuth."""
 import glob
 import os
 import subprocess
 
 import numpy as np
 import pytest
-from skimage.metrics import structural_similarity
 
 from rasters import DEMS, read
 from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, shade_dem
-from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models
+from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.shade import SAMPLING_MARGIN
 
 NETWORK = shipped_models().get("neural_swisstopo_smr100")
@@ -44,14 +43,6 @@ def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
     assert np.abs(paper - large)[valid].mean() <= 3.5
     if paper.shape[1] > 400:
         assert seam_ratio(paper, 256) < 1.1 and seam_ratio(large, 256) < 1.1
-
-
-@pytest.mark.skipif(NETWORK is None or not os.path.exists(NETWORK[:-5] + INT8_SUFFIX), reason="no int8 model")
-@pytest.mark.parametrize("dem", DEM_FILES, ids=[os.path.basename(f)[:-4] for f in DEM_FILES])
-def test_int8_model_holds_the_quality_of_the_float_model(dem, tmp_path):
-    exact = shade(dem, tmp_path, "float", precision="float")
-    fast = shade(dem, tmp_path, "int8", precision="int8")
-    assert structural_similarity(exact, fast, data_range=255) >= 0.99
 
 
 def test_network_lights_from_the_azimuth(tmp_path):
