@@ -16,7 +16,7 @@ STEPS ?=
 SEED ?=
 MODEL ?=
 
-.PHONY: setup test shade package models train train-smoke crossval quality bench clean
+.PHONY: setup test shade package models train train-smoke crossval quality bench mutants clean
 
 setup: $(STAMP)
 
@@ -69,5 +69,19 @@ train-smoke: setup
 bench: setup package
 	$(PYTHON) scripts/bench.py
 
+# mutation testing (mutmut, configured in pyproject.toml) of the modules named in MUTATE, one at a time and
+# niced (2 shared cores), each with the fast tests that reach it; `mutmut results` and `mutmut show NAME`
+# tell the survivors afterwards
+MUTMUT := $(VENV)/bin/mutmut
+MUTATE ?= normalise tiling rotation tone water
+mutants: setup
+	test -x $(MUTMUT) || $(PYTHON) -m pip install -q --disable-pip-version-check \
+	  "numpy==$$(/usr/bin/python3 -c 'import numpy; print(numpy.__version__)')" mutmut==3.10.0
+	rm -rf mutants
+	for module in $(MUTATE); do \
+	  NEURAL_HILLSHADE_SHARED=$(abspath ..)/shared nice $(MUTMUT) run "relief_shading_plugin.core.$$module.*" || exit 1; \
+	done
+	$(MUTMUT) results
+
 clean:
-	rm -rf build dist out .qgis-settings
+	rm -rf build dist out .qgis-settings mutants

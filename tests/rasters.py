@@ -7,7 +7,9 @@ from osgeo import gdal, osr
 
 gdal.UseExceptions()
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-DEMS = os.path.join(ROOT, "..", "shared", "data", "dems")
+# the shared data beside the checkout; elsewhere for a copy of the tree (make mutants runs one in mutants/)
+SHARED = os.environ.get("NEURAL_HILLSHADE_SHARED", os.path.join(ROOT, "..", "shared"))
+DEMS = os.path.join(SHARED, "data", "dems")
 
 
 def dem(name):

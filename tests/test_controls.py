@@ -10,7 +10,7 @@ import pytest
 from osgeo import gdal, ogr, osr
 from scipy import ndimage
 
-from rasters import ROOT, dem, read, write_dem
+from rasters import SHARED, dem, read, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import Cancelled, ShadeOptions, ShadingError, shade_dem
 from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers, load_model,
@@ -21,7 +21,7 @@ from scripts.water_polygons import INTERLAKEN_LAKES, KATTEGAT_SEA, water_polygon
 
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
 BORDER = load_model(NETWORK).info.tiles.border
-INTERLAKEN = os.path.join(ROOT, "..", "shared", "data", "interlaken", "dem_terraintiles_25m.tif")
+INTERLAKEN = os.path.join(SHARED, "data", "interlaken", "dem_terraintiles_25m.tif")
 TONES = {"aerial_perspective": 0.6, "contrast": 1.5, "brightness": 0.4, "flat_detail": 1.0}
 # the README's figures, stated here rather than taken from the code under test
 FLAT_GREY = (1 + 254 * 0.77, 1 + 254 * 0.80)   # "the network's grey of flat land ... 0.77 - 0.80", as grey levels
