@@ -54,6 +54,7 @@ def test_normalisation_uses_the_given_range_and_survives_a_flat_raster():
     z = np.array([100.0, 150.0, 200.0])
     np.testing.assert_allclose(normalise_elevation(z, 100, 200, 0, 0.2), [0, 0.1, 0.2], atol=1e-7)
     np.testing.assert_array_equal(normalise_elevation(z, 150, 150, 0.2, 0.4), np.float32(0.3))
+    np.testing.assert_allclose(normalise_elevation(z, 100, 300), [0, 0.25, 0.5], atol=1e-7)   # to 0 - 1 by default
 
 
 @pytest.mark.parametrize("size, azimuth", [(5000, 315), (5000, 352), (3000, 100), (1000, 315)])

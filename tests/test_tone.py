@@ -125,3 +125,10 @@ def test_a_control_just_out_of_its_range_is_refused(models, tmp_path, name, valu
 def test_a_control_at_the_end_of_its_range_is_taken(models, tmp_path, name, value):
     source = write_dem(tmp_path / "dem.tif", np.arange(64 * 64, dtype=float).reshape(64, 64))
     shade_dem(source, str(tmp_path / "out.tif"), models["lambert"], ShadeOptions(**{name: value}))
+
+
+def test_an_empty_elevation_range_is_refused(models, tmp_path):
+    source = write_dem(tmp_path / "dem.tif", np.arange(64 * 64, dtype=float).reshape(64, 64))
+    with pytest.raises(ShadingError, match=r"Z_MIN \(100\) must be smaller than Z_MAX \(100\); leave both empty to use "
+                                           "the raster's own elevation range."):
+        shade_dem(source, str(tmp_path / "out.tif"), models["lambert"], ShadeOptions(z_min=100, z_max=100))
