@@ -5,6 +5,7 @@ from hypothesis import strategies as st
 
 from relief_shading_plugin.core import ShadeOptions, ShadingError, TileGeometry, normalise_elevation, reflect
 from relief_shading_plugin.core.model import load_model
+from relief_shading_plugin.core.normalise import check_k_range
 from relief_shading_plugin.core.rotation import Rotation
 from relief_shading_plugin.core.shade import (SAMPLING_MARGIN, choose_tiles, computed_cells, lattice_polygon,
                                               tiles_for_window)
@@ -55,6 +56,12 @@ def test_normalisation_uses_the_given_range_and_survives_a_flat_raster():
     np.testing.assert_allclose(normalise_elevation(z, 100, 200, 0, 0.2), [0, 0.1, 0.2], atol=1e-7)
     np.testing.assert_array_equal(normalise_elevation(z, 150, 150, 0.2, 0.4), np.float32(0.3))
     np.testing.assert_allclose(normalise_elevation(z, 100, 300), [0, 0.25, 0.5], atol=1e-7)   # to 0 - 1 by default
+
+
+@pytest.mark.parametrize("k_min, k_max", [(1.2, 1.5), (-0.2, 0.5), (0.2, 1.01)])
+def test_a_k_range_beyond_0_to_1_is_refused(k_min, k_max):
+    with pytest.raises(ShadingError, match=r"must lie between 0 and 1"):
+        check_k_range(k_min, k_max)
 
 
 @pytest.mark.parametrize("size, azimuth", [(5000, 315), (5000, 352), (3000, 100), (1000, 315)])
