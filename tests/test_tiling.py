@@ -58,7 +58,7 @@ def test_normalisation_uses_the_given_range_and_survives_a_flat_raster():
     np.testing.assert_allclose(normalise_elevation(z, 100, 300), [0, 0.25, 0.5], atol=1e-7)   # to 0 - 1 by default
 
 
-@pytest.mark.parametrize("k_min, k_max", [(1.2, 1.5), (-0.2, 0.5), (0.2, 1.01)])
+@pytest.mark.parametrize("k_min, k_max", [(1.2, 0.9), (-0.2, 0.5), (0.2, 1.01)])
 def test_a_k_range_beyond_0_to_1_is_refused(k_min, k_max):
     with pytest.raises(ShadingError, match=r"must lie between 0 and 1"):
         check_k_range(k_min, k_max)
