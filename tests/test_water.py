@@ -1,0 +1,160 @@
+"""WATER on a small DEM with tiny exact models (tests/onnx_graphs.py), against the README: each body's level
+is the 10th percentile of the DEM along its shore (the land cells next to it), cells inside read as that
+level before shading and come out as flat land's grey at that level. Fast enough for make mutants."""
+import numpy as np
+import pytest
+from osgeo import gdal, ogr, osr
+
+from rasters import read, write_dem
+from recorder import Recorder
+from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
+from test_controls import water_levels
+
+CELL = 30.0
+LAKE = (slice(40, 80), slice(40, 80))   # rows and columns of the lake
+
+
+def terrain(tmp_path, holes=None):
+    """A valley 120 x 120 cells with a lake in the middle whose shore climbs from 150 to about 250 m;
+    nodata (-9999) in the cells `holes` (rows, columns)."""
+    rows, cols = np.mgrid[0:120, 0:120]
+    z = 150 + 0.8 * np.abs(cols - 60) + 0.3 * rows + 5 * np.sin(rows / 3) * np.cos(cols / 4)
+    z[LAKE] = 140 + 0.01 * rows[LAKE]   # the lake bed in the DEM, below its surface
+    if holes:
+        z[holes] = -9999
+    return write_dem(tmp_path / "dem.tif", z, nodata=-9999 if holes else None), z
+
+
+def box(row0, row1, col0, col1):
+    """The polygon of cells rows [row0, row1) x cols [col0, col1) of the DEM (north-up, 30 m cells at 0, 0)."""
+    ring = ogr.Geometry(ogr.wkbLinearRing)
+    for x, y in ((col0, row0), (col1, row0), (col1, row1), (col0, row1), (col0, row0)):
+        ring.AddPoint_2D(x * CELL, -y * CELL)
+    polygon = ogr.Geometry(ogr.wkbPolygon)
+    polygon.AddGeometry(ring)
+    return polygon
+
+
+def polygons(tmp_path, shapes, epsg=32611, name="water", geometry=ogr.wkbPolygon):
+    path = str(tmp_path / f"{name}.gpkg")
+    srs = osr.SpatialReference()
+    srs.ImportFromEPSG(epsg)
+    source = ogr.GetDriverByName("GPKG").CreateDataSource(path)
+    layer = source.CreateLayer(name, srs, geometry)
+    for shape in shapes:
+        feature = ogr.Feature(layer.GetLayerDefn())
+        feature.SetGeometry(shape)
+        layer.CreateFeature(feature)
+    source = None
+    return path
+
+
+def shore(mask):
+    """Cells outside `mask` with a 4-neighbour inside it."""
+    grown = mask.copy()
+    grown[1:] |= mask[:-1]
+    grown[:-1] |= mask[1:]
+    grown[:, 1:] |= mask[:, :-1]
+    grown[:, :-1] |= mask[:, 1:]
+    return grown & ~mask
+
+
+def shade(model, source, tmp_path, name="out", report=None, **options):
+    path = str(tmp_path / f"{name}.tif")
+    shade_dem(source, path, model, ShadeOptions(**options), report)
+    return read(path)[0].astype(float)
+
+
+def test_the_level_is_the_10th_percentile_of_the_shore_and_water_its_flat_grey(models, tmp_path):
+    """The identity model shades each cell with its normalised elevation: so water's grey tells its level."""
+    source, z = terrain(tmp_path)
+    lake = np.zeros(z.shape, bool)
+    lake[LAKE] = True
+    level = np.percentile(z[shore(lake)], 10)
+    log = Recorder()
+    shading = shade(models["identity"], source, tmp_path, report=log, water=polygons(tmp_path, [box(40, 80, 40, 80)]))
+    assert water_levels(log) == [pytest.approx(level, abs=0.006)]
+    grey = 1 + 254 * (level - z.min()) / (z.max() - z.min())
+    assert np.all(np.abs(shading[lake] - grey) <= 0.5) and np.array_equal(shading[~lake], shade(
+        models["identity"], source, tmp_path, "plain")[~lake])
+
+
+def test_cells_inside_read_as_the_level_before_shading(models, tmp_path):
+    """Lambert shading of the shore sees the lake flat at its level: as a DEM whose lake is that flat."""
+    source, z = terrain(tmp_path)
+    log = Recorder()
+    same_range = {"z_min": float(z.min()), "z_max": float(z.max())}   # the lake bed is gone from the flat DEM
+    water = shade(models["lambert"], source, tmp_path, "water", log, water=polygons(tmp_path, [box(40, 80, 40, 80)]),
+                  water_nodata=True, **same_range)
+    flat = z.copy()
+    flat[LAKE] = water_levels(log)[0]
+    by_hand = shade(models["lambert"], write_dem(tmp_path / "flat_dem.tif", flat), tmp_path, "flat", **same_range)
+    lake = np.zeros(z.shape, bool)
+    lake[LAKE] = True
+    assert np.all(water[lake] == 0) and np.abs(water - by_hand)[~lake].max() <= 1
+
+
+def test_pieces_that_touch_are_one_body_and_apart_are_two(models, tmp_path):
+    source, _ = terrain(tmp_path)
+    whole, log = polygons(tmp_path, [box(40, 80, 40, 80)], name="whole"), Recorder()
+    pieces = polygons(tmp_path, [box(40, 80, 40, 60), box(40, 80, 60, 80)], name="pieces")
+    assert np.array_equal(shade(models["identity"], source, tmp_path, "pieces", log, water=pieces),
+                          shade(models["identity"], source, tmp_path, "whole", water=whole))
+    assert len(water_levels(log)) == 1
+    apart, log = polygons(tmp_path, [box(40, 80, 40, 80), box(5, 15, 5, 15)], name="apart"), Recorder()
+    shade(models["identity"], source, tmp_path, "apart", log, water=apart)
+    assert len(water_levels(log)) == 2 and water_levels(log)[0] != water_levels(log)[1]
+
+
+def test_a_multipolygon_in_another_crs_burns_the_same_cells(models, tmp_path):
+    source, _ = terrain(tmp_path)
+    here = polygons(tmp_path, [box(40, 80, 40, 60), box(40, 80, 65, 80)], name="here")
+    geographic = str(tmp_path / "geographic.gpkg")
+    gdal.VectorTranslate(geographic, here, dstSRS="EPSG:4326", format="GPKG", geometryType="MULTIPOLYGON",
+                         SQLStatement="SELECT ST_Collect(geom) AS geom FROM here", SQLDialect="SQLITE")
+    cells = [shade(models["identity"], source, tmp_path, name, water=path, water_nodata=True) == 0
+             for name, path in (("here", here), ("there", geographic))]
+    assert cells[0].sum() == 40 * 35 and np.array_equal(*cells)
+
+
+def test_water_over_the_whole_dem_takes_the_percentile_of_its_own_cells(models, tmp_path):
+    source, z = terrain(tmp_path)
+    log = Recorder()
+    shade(models["identity"], source, tmp_path, report=log, water=polygons(tmp_path, [box(-5, 125, -5, 125)]))
+    assert water_levels(log) == [pytest.approx(np.percentile(z, 10), abs=0.006)]
+
+
+def test_shore_cells_without_data_do_not_count_and_holes_under_water_are_water(models, tmp_path):
+    rows = (slice(30, 90), slice(30, 40))   # nodata along the west shore (and on into the lake)
+    source, z = terrain(tmp_path, holes=rows)
+    lake = np.zeros(z.shape, bool)
+    lake[LAKE] = True
+    valid = z != -9999
+    log = Recorder()
+    shading = shade(models["identity"], source, tmp_path, report=log, water=polygons(tmp_path, [box(40, 80, 38, 80)]))
+    lake[40:80, 38:40] = True
+    assert water_levels(log) == [pytest.approx(np.percentile(z[shore(lake) & valid], 10), abs=0.006)]
+    assert np.all(shading[lake] > 0) and np.all(shading[~lake & ~valid] == 0)
+
+
+def test_polygons_off_the_dem_are_said_and_change_nothing(models, tmp_path):
+    source, _ = terrain(tmp_path)
+    log = Recorder()
+    far = shade(models["identity"], source, tmp_path, "far", log, water=polygons(tmp_path, [box(500, 600, 500, 600)]))
+    assert np.array_equal(far, shade(models["identity"], source, tmp_path, "plain"))
+    assert any("No polygon of WATER" in message for message in log.warnings)
+
+
+def test_water_that_is_not_polygons_or_not_there_is_refused(models, tmp_path):
+    source, _ = terrain(tmp_path)
+    line = ogr.Geometry(ogr.wkbLineString)
+    line.AddPoint_2D(0, 0)
+    line.AddPoint_2D(900, -900)
+    for water, layer, message in [(polygons(tmp_path, [line], name="lines", geometry=ogr.wkbLineString), None,
+                                   "holds Line String geometries, not polygons"),
+                                  (str(tmp_path / "none.gpkg"), None, "cannot be read as vector data"),
+                                  (polygons(tmp_path, [box(40, 80, 40, 80)]), "lakes",
+                                   "has no layer 'lakes'; its layers are water")]:
+        with pytest.raises(ShadingError, match=message):
+            shade_dem(source, str(tmp_path / "out.tif"), models["identity"], ShadeOptions(water=water, water_layer=layer))
+        assert not (tmp_path / "out.tif").exists()
