@@ -110,9 +110,9 @@ def test_flat_detail_adds_analytic_detail_on_gentle_slopes_only(models, tmp_path
     assert fading.sum() > 500 and np.median(ratio[np.abs(expected[fading]) > 5]) < 0.9
 
 
-@pytest.mark.parametrize("name, value", [("aerial_perspective", -1.01), ("aerial_perspective", 1.01), ("contrast", 0.09),
-                                         ("contrast", 10.01), ("brightness", -1.01), ("brightness", 1.01),
-                                         ("flat_detail", -0.01), ("flat_detail", 1.01)])
+@pytest.mark.parametrize("name, value", [("aerial_perspective", -1.01), ("aerial_perspective", 1.01),
+                                         ("contrast", 0.09), ("contrast", 10.01), ("brightness", -1.01),
+                                         ("brightness", 1.01), ("flat_detail", -0.01), ("flat_detail", 1.01)])
 def test_a_control_just_out_of_its_range_is_refused(models, tmp_path, name, value):
     source = write_dem(tmp_path / "dem.tif", np.arange(64 * 64, dtype=float).reshape(64, 64))
     with pytest.raises(ShadingError, match=f"{name.upper()} must lie between"):

@@ -156,5 +156,6 @@ def test_water_that_is_not_polygons_or_not_there_is_refused(models, tmp_path):
                                   (polygons(tmp_path, [box(40, 80, 40, 80)]), "lakes",
                                    "has no layer 'lakes'; its layers are water")]:
         with pytest.raises(ShadingError, match=message):
-            shade_dem(source, str(tmp_path / "out.tif"), models["identity"], ShadeOptions(water=water, water_layer=layer))
+            shade_dem(source, str(tmp_path / "out.tif"), models["identity"],
+                      ShadeOptions(water=water, water_layer=layer))
         assert not (tmp_path / "out.tif").exists()
