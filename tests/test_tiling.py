@@ -28,6 +28,10 @@ def test_blending_weights_sum_to_one_everywhere(tiles, start, length):
         assert lo < hi, "every listed tile touches the range"
         total[lo - start:hi - start] += tiles.ramp()[lo - first:hi - first]
     np.testing.assert_allclose(total, 1.0, atol=1e-6)
+    ramp = tiles.ramp()   # linear ramps through the blend zone's cell centres, the same at both ends
+    assert np.all((ramp > 0) & (ramp <= 1)) and np.allclose(ramp, ramp[::-1])
+    if tiles.blend:
+        assert ramp[0] == pytest.approx(0.5 / tiles.blend)
 
 
 @given(st.integers(1, 50), st.integers(0, 200))
@@ -37,11 +41,16 @@ def test_reflect_matches_numpy_reflect_padding(size, pad):
     np.testing.assert_array_equal(values[indices], np.pad(values, pad, mode="reflect" if size > 1 else "edge"))
 
 
+def test_reflect_mirrors_fractional_positions_about_the_edge_cells():
+    np.testing.assert_allclose(reflect(np.array([-1.25, -0.5, 0.5, 3.5, 4.5, 5.25]), 5), [1.25, 0.5, 0.5, 3.5, 3.5, 2.75])
+
+
 def test_paper_tiles():
     tiles = TileGeometry(256, 156, 20)
     assert (tiles.border, tiles.step) == (50, 136)
     assert tiles.crop(np.zeros((1, 1, 256, 256))).shape == (1, 1, 156, 156)
-    assert tiles.resized(1024).output_size == 924
+    assert tiles.resized(1024) == TileGeometry(1024, 924, 20)
+    assert TileGeometry(256, 156, 10).resized(512) == TileGeometry(512, 412, 10), "the same blend"
 
 
 @pytest.mark.parametrize("args, message", [((250, 150), "multiple of 32"), ((256, 157), "centre"),
