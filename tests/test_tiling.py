@@ -54,7 +54,9 @@ def test_paper_tiles():
 
 
 @pytest.mark.parametrize("args, message", [((250, 150), "multiple of 32"), ((256, 157), "centre"),
-                                           ((256, 156, 79), "BLEND")])
+                                           ((256, 258), "centre"), ((256, 0, 0), "centre"),
+                                           ((256, 156, 79), r"BLEND \(79\) must be between 0 and half the output "
+                                                            r"tile \(78 cells\)"), ((256, 156, -1), "BLEND")])
 def test_bad_tile_geometry(args, message):
     with pytest.raises(ShadingError, match=message):
         TileGeometry(*args)
