@@ -29,7 +29,7 @@ def test_blending_weights_sum_to_one_everywhere(tiles, start, length):
         total[lo - start:hi - start] += tiles.ramp()[lo - first:hi - first]
     np.testing.assert_allclose(total, 1.0, atol=1e-6)
     ramp = tiles.ramp()   # linear ramps through the blend zone's cell centres, the same at both ends
-    assert np.all((ramp > 0) & (ramp <= 1)) and np.allclose(ramp, ramp[::-1])
+    assert np.all((ramp > 0) & (ramp <= 1)) and np.allclose(ramp, ramp[::-1], rtol=0, atol=1e-6)
     if tiles.blend:
         assert ramp[0] == pytest.approx(0.5 / tiles.blend)
 
