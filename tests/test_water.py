@@ -43,7 +43,8 @@ def polygons(tmp_path, shapes, epsg=32611, name="water", geometry=ogr.wkbPolygon
     layer = source.CreateLayer(name, srs, geometry)
     for shape in shapes:
         feature = ogr.Feature(layer.GetLayerDefn())
-        feature.SetGeometry(shape)
+        if shape is not None:
+            feature.SetGeometry(shape)
         layer.CreateFeature(feature)
     source = None
     return path
@@ -159,3 +160,88 @@ def test_water_that_is_not_polygons_or_not_there_is_refused(models, tmp_path):
             shade_dem(source, str(tmp_path / "out.tif"), models["identity"],
                       ShadeOptions(water=water, water_layer=layer))
         assert not (tmp_path / "out.tif").exists()
+
+
+def test_each_body_gets_the_percentile_of_its_own_shore(models, tmp_path):
+    source, z = terrain(tmp_path)
+    log = Recorder()
+    shade(models["identity"], source, tmp_path, report=log,
+          water=polygons(tmp_path, [box(40, 80, 40, 80), box(5, 15, 5, 15)]))
+    levels = []
+    for rows, cols in ((slice(5, 15), slice(5, 15)), LAKE):   # bodies in the order of their first cell
+        body = np.zeros(z.shape, bool)
+        body[rows, cols] = True
+        levels.append(np.percentile(z[shore(body)], 10))
+    assert sorted(water_levels(log)) == pytest.approx(sorted(levels), abs=0.006)
+
+
+def test_a_lake_across_the_scans_chunks_of_rows_and_in_small_windows(models, tmp_path):
+    """The shore scan reads 512 rows at a time: a lake across rows 480 - 540 gets the level of its whole
+    shore, and windows of 37 cells shade it as one window does."""
+    rows, cols = np.mgrid[0:700, 0:60]
+    z = 200 + 0.5 * np.abs(cols - 30) + 0.2 * np.abs(rows - 510) + 3 * np.sin(rows / 7) * np.cos(cols / 5)
+    z[480:540, 20:45] = 150
+    source = write_dem(tmp_path / "tall.tif", z)
+    lake = np.zeros(z.shape, bool)
+    lake[480:540, 20:45] = True
+    log = Recorder()
+    water = polygons(tmp_path, [box(480, 540, 20, 45)])
+    whole = shade(models["identity"], source, tmp_path, "whole", log, water=water)
+    assert water_levels(log) == [pytest.approx(np.percentile(z[shore(lake)], 10), abs=0.006)]
+    assert np.array_equal(shade(models["identity"], source, tmp_path, "windows", water=water, window=37), whole)
+
+
+def test_features_without_geometry_are_skipped_and_invalid_polygons_mended(models, tmp_path):
+    """An empty feature before the lake changes nothing; a bow tie (its outline crossing itself) is
+    mended into its two triangles, as GDAL's MakeValid does."""
+    source, _ = terrain(tmp_path)
+    lake = polygons(tmp_path, [box(40, 80, 40, 80)], name="lake")
+    empty = ogr.Geometry(ogr.wkbPolygon)
+    with_empty = polygons(tmp_path, [None, empty, box(40, 80, 40, 80)], name="with_empty")
+    assert np.array_equal(shade(models["identity"], source, tmp_path, "with_empty", water=with_empty),
+                          shade(models["identity"], source, tmp_path, "lake", water=lake))
+    bow_tie = ogr.CreateGeometryFromWkt("POLYGON ((1200 -1200, 2400 -2400, 2400 -1200, 1200 -2400, 1200 -1200))")
+    assert not bow_tie.IsValid()
+    mended = shade(models["identity"], source, tmp_path, "mended", water=polygons(tmp_path, [bow_tie], name="bow"),
+                   water_nodata=True) == 0
+    assert mended[60, 45] and mended[60, 75] and not mended[45, 60] and not mended[75, 60]   # west and east
+
+
+def test_a_curved_outline_and_a_dem_without_crs(models, tmp_path):
+    """A lake drawn with arcs (a CURVEPOLYGON) burns as its straight-edged approximation; on a DEM without
+    a CRS the polygons are taken to be in the DEM's coordinates."""
+    source, z = terrain(tmp_path)
+    circle = ogr.CreateGeometryFromWkt("CURVEPOLYGON (CIRCULARSTRING (1200 -1800, 2400 -1800, 1200 -1800))")
+    burnt = shade(models["identity"], source, tmp_path, "circle", water=polygons(tmp_path, [circle], name="circle",
+                                                                                 geometry=ogr.wkbCurvePolygon),
+                  water_nodata=True) == 0
+    rows, cols = np.mgrid[0:120, 0:120]
+    inside = np.hypot(rows + 0.5 - 60, cols + 0.5 - 60) < 19.5
+    assert np.all(burnt[inside]) and burnt.sum() < np.pi * 20.5 ** 2
+    bare = write_dem(tmp_path / "bare_dem.tif", z, epsg=None)
+    cells = shade(models["identity"], bare, tmp_path, "bare", water=polygons(tmp_path, [box(40, 80, 40, 80)]),
+                  water_nodata=True) == 0
+    assert cells.sum() == 1600 and np.all(cells[LAKE])
+
+
+def test_water_given_as_a_raster_or_by_a_layer_name(models, tmp_path):
+    source, _ = terrain(tmp_path)
+    with pytest.raises(ShadingError, match=r"cannot be read as vector data.*such as GeoPackage or Shapefile\.$"):
+        shade_dem(source, str(tmp_path / "out.tif"), models["identity"], ShadeOptions(water=source))
+    with pytest.raises(ShadingError, match=r"cannot be read as vector data \(.+\)\. Choose"):
+        shade_dem(source, str(tmp_path / "out.tif"), models["identity"],
+                  ShadeOptions(water=str(tmp_path / "none.gpkg")))
+    named = shade(models["identity"], source, tmp_path, "named", water=polygons(tmp_path, [box(40, 80, 40, 80)]),
+                  water_layer="water", water_nodata=True)
+    assert (named == 0).sum() == 1600
+    with pytest.raises(ShadingError, match=r"has no layer 'lakes'; its layers are water\.$"):
+        shade_dem(source, str(tmp_path / "out.tif"), models["identity"],
+                  ShadeOptions(water=polygons(tmp_path, [box(40, 80, 40, 80)]), water_layer="lakes"))
+
+
+def test_an_empty_layer_is_said_and_changes_nothing(models, tmp_path):
+    source, _ = terrain(tmp_path)
+    log = Recorder()
+    empty = shade(models["identity"], source, tmp_path, "empty", log, water=polygons(tmp_path, []))
+    assert np.array_equal(empty, shade(models["identity"], source, tmp_path, "plain"))
+    assert any("No polygon of WATER" in message for message in log.warnings)
