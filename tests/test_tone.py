@@ -54,6 +54,16 @@ def test_aerial_perspective_scales_the_departure_by_height(models, tmp_path, amo
     assert np.abs(changed - expected).max() <= 0.5 * gain.max() + 0.51
 
 
+def test_contrast_keeps_the_grey_of_flat_land_at_each_level_with_a_given_k_range(models, tmp_path):
+    """The identity model shades every cell as flat land at its level: CONTRAST and AERIAL_PERSPECTIVE,
+    which scale departures from that grey, leave it as it is (K 0.2 - 0.6, the flat grey of each level)."""
+    source, _ = egg_crate(tmp_path)
+    ranges = {"k_min": 0.2, "k_max": 0.6}
+    plain = shade(models["identity"], source, tmp_path, "plain", **ranges)
+    strong = shade(models["identity"], source, tmp_path, contrast=3.0, aerial_perspective=0.5, **ranges)
+    assert plain.std() > 10 and np.abs(strong - plain).max() <= 1
+
+
 def test_a_flat_dem_keeps_its_grey_under_every_control(models, tmp_path):
     flat = write_dem(tmp_path / "flat.tif", np.full((80, 80), 300.0))
     for options in ({}, {"aerial_perspective": 1.0, "contrast": 3.0}, {"flat_detail": 1.0}):
@@ -105,9 +115,16 @@ def test_flat_detail_adds_analytic_detail_on_gentle_slopes_only(models, tmp_path
     assert np.abs(detail - plain)[gentle].max() > 10
     unchanged = np.abs(detail - plain)[steep]   # but for rounding to grey levels
     assert unchanged.max() <= 1 and (unchanged == 0).mean() > 0.99
-    fading = inner & apart & (slope > 3) & (slope < 9)
-    ratio = np.abs(detail - plain)[fading] / np.maximum(np.abs(expected[fading]), 1e-9)
-    assert fading.sum() > 500 and np.median(ratio[np.abs(expected[fading]) > 5]) < 0.9
+    visible = np.abs(expected) > 5
+    weight = (detail - plain) / np.where(np.abs(expected) > 2, expected, 1)
+    assert np.median(weight[gentle & visible]) == pytest.approx(1, abs=0.03), "full weight up to 2 degrees"
+    faint = inner & apart & (slope < 0.8) & (np.abs(expected) > 2)   # the flattest: on average full weight too
+    assert faint.sum() > 300 and weight[faint].mean() == pytest.approx(1, abs=0.05), weight[faint].mean()
+    # between, a smoothstep (Hermite) fade from 1 to 0 over the slopes' tangents
+    fading = inner & apart & visible & (slope > 3) & (slope < 9)
+    gentle_tan, steep_tan = math.tan(math.radians(2)), math.tan(math.radians(10))
+    t = (np.tan(np.radians(slope)) - gentle_tan) / (steep_tan - gentle_tan)
+    assert fading.sum() > 300 and np.median(np.abs(weight - (1 - t * t * (3 - 2 * t)))[fading]) < 0.08
 
 
 @pytest.mark.parametrize("name, value", [("aerial_perspective", -1.01), ("aerial_perspective", 1.01),
