@@ -29,7 +29,7 @@ def tones(levels):
     return (levels - BLACK) / (WHITE - BLACK)
 
 
-@pytest.mark.parametrize("contrast", [0.4, 1.7])
+@pytest.mark.parametrize("contrast", [0.4, 1.7, 2.0])
 def test_contrast_multiplies_the_departure_from_flat_lands_grey(models, tmp_path, contrast):
     source, _ = egg_crate(tmp_path)
     plain = shade(models["lambert"], source, tmp_path, "plain")
@@ -62,6 +62,17 @@ def test_contrast_keeps_the_grey_of_flat_land_at_each_level_with_a_given_k_range
     plain = shade(models["identity"], source, tmp_path, "plain", **ranges)
     strong = shade(models["identity"], source, tmp_path, contrast=3.0, aerial_perspective=0.5, **ranges)
     assert plain.std() > 10 and np.abs(strong - plain).max() <= 1
+
+
+def test_brightness_after_a_contrast_that_passes_black_keeps_it_black(models, tmp_path):
+    source, _ = egg_crate(tmp_path)
+    plain = shade(models["lambert"], source, tmp_path, "plain")
+    changed = shade(models["lambert"], source, tmp_path, contrast=4.0, brightness=0.5)
+    stretched = np.clip(LAMBERT_FLAT + (tones(plain) - LAMBERT_FLAT) * 4.0, 0, 1)
+    assert (stretched == 0).sum() > 1000 and np.all(changed[stretched == 0] == BLACK)
+    expected = BLACK + (WHITE - BLACK) * stretched ** (2.0 ** -0.5)
+    # half a grey level of the plain shading, times the contrast and the curve's steepest slope here
+    assert np.abs(changed - expected)[(stretched > 0.1) & (stretched < 0.9)].max() <= 3.5
 
 
 def test_a_flat_dem_keeps_its_grey_under_every_control(models, tmp_path):

@@ -1,6 +1,8 @@
 """WATER on a small DEM with tiny exact models (tests/onnx_graphs.py), against the README: each body's level
 is the 10th percentile of the DEM along its shore (the land cells next to it), cells inside read as that
 level before shading and come out as flat land's grey at that level. Fast enough for make mutants."""
+import os
+
 import numpy as np
 import pytest
 from osgeo import gdal, ogr, osr
@@ -118,11 +120,15 @@ def test_a_multipolygon_in_another_crs_burns_the_same_cells(models, tmp_path):
     assert cells[0].sum() == 40 * 35 and np.array_equal(*cells)
 
 
-def test_water_over_the_whole_dem_takes_the_percentile_of_its_own_cells(models, tmp_path):
-    source, z = terrain(tmp_path)
+def test_water_over_the_whole_dem_takes_the_percentile_of_its_own_cells(models, tmp_path, monkeypatch):
+    """Of the cells that hold data; and the run leaves nothing in the folder it runs in."""
+    source, z = terrain(tmp_path, holes=(slice(0, 30), slice(0, 120)))
     log = Recorder()
+    (tmp_path / "out").mkdir()
+    monkeypatch.chdir(tmp_path / "out")
     shade(models["identity"], source, tmp_path, report=log, water=polygons(tmp_path, [box(-5, 125, -5, 125)]))
-    assert water_levels(log) == [pytest.approx(np.percentile(z, 10), abs=0.006)]
+    assert water_levels(log) == [pytest.approx(np.percentile(z[z != -9999], 10), abs=0.006)]
+    assert os.listdir(tmp_path / "out") == []
 
 
 def test_shore_cells_without_data_do_not_count_and_holes_under_water_are_water(models, tmp_path):
@@ -226,7 +232,8 @@ def test_a_curved_outline_and_a_dem_without_crs(models, tmp_path):
 
 def test_water_given_as_a_raster_or_by_a_layer_name(models, tmp_path):
     source, _ = terrain(tmp_path)
-    with pytest.raises(ShadingError, match=r"cannot be read as vector data.*such as GeoPackage or Shapefile\.$"):
+    with pytest.raises(ShadingError, match=r"WATER \S+ cannot be read as vector data( \(.+\))?\. Choose polygons of "
+                                           r"lakes or sea in a format GDAL reads, such as GeoPackage or Shapefile\.$"):
         shade_dem(source, str(tmp_path / "out.tif"), models["identity"], ShadeOptions(water=source))
     with pytest.raises(ShadingError, match=r"cannot be read as vector data \(.+\)\. Choose"):
         shade_dem(source, str(tmp_path / "out.tif"), models["identity"],
@@ -234,9 +241,10 @@ def test_water_given_as_a_raster_or_by_a_layer_name(models, tmp_path):
     named = shade(models["identity"], source, tmp_path, "named", water=polygons(tmp_path, [box(40, 80, 40, 80)]),
                   water_layer="water", water_nodata=True)
     assert (named == 0).sum() == 1600
-    with pytest.raises(ShadingError, match=r"has no layer 'lakes'; its layers are water\.$"):
-        shade_dem(source, str(tmp_path / "out.tif"), models["identity"],
-                  ShadeOptions(water=polygons(tmp_path, [box(40, 80, 40, 80)]), water_layer="lakes"))
+    two = polygons(tmp_path, [box(40, 80, 40, 80)])
+    gdal.VectorTranslate(two, two, accessMode="update", layerName="islands")
+    with pytest.raises(ShadingError, match=r"has no layer 'lakes'; its layers are water, islands\.$"):
+        shade_dem(source, str(tmp_path / "out.tif"), models["identity"], ShadeOptions(water=two, water_layer="lakes"))
 
 
 def test_an_empty_layer_is_said_and_changes_nothing(models, tmp_path):
