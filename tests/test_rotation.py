@@ -1,0 +1,53 @@
+"""The light's rotation (core/rotation.py) in numbers: the turned lattice starts `margin` cells in, and
+sampling is bilinear, mirrored at the edges, and reads only cells of the raster."""
+import math
+
+import numpy as np
+import pytest
+
+from relief_shading_plugin.core.rotation import Rotation, sample
+
+VALUES = np.arange(7 * 9, dtype=float).reshape(7, 9) ** 1.5   # no two steps alike
+
+
+def read(row, col, rows, cols):
+    """The raster's block; a block beyond the raster is an error, as GDAL's."""
+    assert row >= 0 and col >= 0 and row + rows <= VALUES.shape[0] and col + cols <= VALUES.shape[1], \
+        (row, col, rows, cols)
+    return VALUES[row:row + rows, col:col + cols]
+
+
+def bilinear(row, col):
+    r, c = math.floor(row), math.floor(col)
+    r1, c1 = min(r + 1, VALUES.shape[0] - 1), min(c + 1, VALUES.shape[1] - 1)
+    fr, fc = row - r, col - c
+    return ((VALUES[r, c] * (1 - fc) + VALUES[r, c1] * fc) * (1 - fr)
+            + (VALUES[r1, c] * (1 - fc) + VALUES[r1, c1] * fc) * fr)
+
+
+@pytest.mark.parametrize("rows, cols", [([1.0, 2.0, 6.0], [0.5, 3.25, 7.5]), ([0.5, 2.25, 5.5], [1.0, 8.0, 4.0]),
+                                        ([6.0, 5.75, 0.0], [8.0, 7.5, 0.25]), ([2.0, 6.0], [3.0, 8.0])])
+def test_sampling_is_bilinear_between_cells_and_exact_on_them(rows, cols):
+    """Also where only one axis falls between cells, and on the last row and column."""
+    rows, cols = np.array(rows), np.array(cols)
+    np.testing.assert_allclose(sample(read, rows, cols, *VALUES.shape), [bilinear(r, c) for r, c in zip(rows, cols)])
+
+
+def test_sampling_mirrors_positions_beyond_the_edges():
+    rows, cols = np.array([-1.0, -0.5, 7.0, 6.5]), np.array([-2.0, 9.5, 3.0, -0.25])
+    expected = [bilinear(1.0, 2.0), bilinear(0.5, 6.5), bilinear(5.0, 3.0), bilinear(5.5, 0.25)]
+    np.testing.assert_allclose(sample(read, rows, cols, *VALUES.shape), expected)
+
+
+@pytest.mark.parametrize("angle", [0, 30, 90, 120, 180, 210, 270, 300, 352])
+@pytest.mark.parametrize("height, width, margin", [(37, 61, 0), (64, 23, 22)])
+def test_the_turned_raster_starts_margin_cells_into_its_lattice(angle, height, width, margin):
+    """Every cell of the grid lands `margin` or more cells into the lattice, the first ones exactly there,
+    and the lattice's extent holds them all."""
+    rotation = Rotation(angle, height, width, margin)
+    rows, cols = np.meshgrid(np.arange(height), np.arange(width), indexing="ij")
+    u, v = rotation.to_lattice(rows.ravel(), cols.ravel())
+    assert math.floor(u.min() + 1e-9) == margin and math.floor(v.min() + 1e-9) == margin
+    assert rotation.extent == max(math.ceil(u.max() - 1e-9) - margin, math.ceil(v.max() - 1e-9) - margin) + 1
+    back = rotation.to_grid(u, v)
+    np.testing.assert_allclose(back, [rows.ravel(), cols.ravel()], atol=1e-9)
