@@ -1,23 +1,23 @@
-"""The cartographer's controls in the core, on real DEMs with the shipped network: tone, water, a
-preview extent, cells from the map scale, and where the network runs."""
+"""The cartographer's controls in the core, on real DEMs with the shipped network: tone, every control
+in any window, a preview extent, cells from the map scale, and where the network runs (WATER:
+test_controls_water.py)."""
 import math
 import os
-import re
 
 import numpy as np
 import onnxruntime
 import pytest
-from osgeo import gdal, ogr, osr
+from osgeo import gdal
 from scipy import ndimage
 
 from rasters import SHARED, dem, read, write_dem
 from recorder import Recorder
-from relief_shading_plugin.core import Cancelled, ShadeOptions, ShadingError, shade_dem
+from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
 from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers, load_model,
                                               model_for_map_scale, shipped_models)
 from relief_shading_plugin.core.scale import cell_size_for_scale
 from relief_shading_plugin.core.slope import horn_gradients
-from scripts.water_polygons import INTERLAKEN_LAKES, KATTEGAT_SEA, water_polygons
+from scripts.water_polygons import INTERLAKEN_LAKES, water_polygons
 
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
 BORDER = load_model(NETWORK).info.tiles.border
@@ -155,114 +155,6 @@ def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(
     assert not np.array_equal(detail[~steep], plain[~steep])
 
 
-@pytest.mark.parametrize("case", ["lakes", "sea"])
-def test_water_is_one_even_tone_and_far_shading_is_unchanged(lakes, tmp_path, case):
-    if case == "lakes":
-        source, polygons = INTERLAKEN, lakes
-    else:
-        source = dem("kattegat_coast_lowland_3arcsec")
-        polygons = water_polygons(source, str(tmp_path / "sea.gpkg"), **KATTEGAT_SEA)
-    log = Recorder()
-    plain, water = shaded(tmp_path, source, "plain"), shaded(tmp_path, source, "water", log, water=polygons)
-    nodata = shaded(tmp_path, source, "nodata", water=polygons, water_nodata=True)
-    inside = nodata == 0
-    assert inside.sum() > 10000 and np.std(water[inside]) <= 1.0
-    far = ndimage.distance_transform_edt(~inside) > BORDER
-    difference = np.abs(plain - water)[far]
-    assert difference.max() <= 1 and (difference == 0).mean() > 0.97, "only rounding differs beyond a tile border"
-    assert any(message.startswith("Water: ") and "shore level" in message for message in log.infos)
-
-
-def water_levels(log):
-    """The bodies' levels from the log's line: "Water: ... flattened to their shore level (555.98, ... m)"."""
-    line = next(message for message in log.infos if message.startswith("Water: "))
-    return [float(level) for level in re.search(r"shore level \(([^)]*) m\)", line).group(1).split(", ")]
-
-
-def lake_outline(lakes, tmp_path, index, grow_m=0.0):
-    """One lake of `lakes` (by size, largest first), its outline drawn `grow_m` metres too large."""
-    source = ogr.Open(lakes)
-    layer = source.GetLayer(0)
-    shapes = sorted((feature.GetGeometryRef().Clone() for feature in layer), key=lambda shape: -shape.GetArea())
-    path = str(tmp_path / f"lake{index}_{grow_m:g}.gpkg")
-    out = ogr.GetDriverByName("GPKG").CreateDataSource(path)
-    written = out.CreateLayer("water", layer.GetSpatialRef(), ogr.wkbMultiPolygon)
-    feature = ogr.Feature(written.GetLayerDefn())
-    feature.SetGeometry(ogr.ForceToMultiPolygon(shapes[index].Buffer(grow_m) if grow_m else shapes[index]))
-    written.CreateFeature(feature)
-    out = None
-    return path
-
-
-def test_water_takes_flat_lands_grey_at_its_level(lakes, tmp_path):
-    """The README: water is one even tone, flat land's grey at its level: 197 on the Interlaken lakes, the
-    grey the network gives the lakes' own nearly flat surface in the DEM without WATER; through BRIGHTNESS's
-    curve like every tone."""
-    lake = read(shaded_nodata(tmp_path, lakes))[0] == 0
-    plain, water = shaded(tmp_path, INTERLAKEN, "plain"), shaded(tmp_path, INTERLAKEN, "water", water=lakes)
-    assert np.all(water[lake] == INTERLAKEN_WATER) and abs(np.median(plain[lake]) - INTERLAKEN_WATER) <= 1
-    light = shaded(tmp_path, INTERLAKEN, "light", water=lakes, brightness=0.4)
-    curve = BLACK + (WHITE - BLACK) * ((INTERLAKEN_WATER - BLACK) / (WHITE - BLACK)) ** (2.0 ** -0.4)
-    assert np.all(light[lake] == round(curve))
-
-
-def test_a_lakes_level_is_the_10th_percentile_of_its_shore(lakes, tmp_path):
-    """The README: a body's level is the 10th percentile of the DEM along its shore, the land cells next
-    to it (4 neighbours)."""
-    z = read(INTERLAKEN)[0].astype(float)
-    for index in range(2):
-        log, path = Recorder(), lake_outline(lakes, tmp_path, index)
-        shade_dem(INTERLAKEN, str(tmp_path / "nodata.tif"), NETWORK, ShadeOptions(water=path, water_nodata=True),
-                  log)
-        lake = read(tmp_path / "nodata.tif")[0] == 0
-        shore = ndimage.binary_dilation(lake, ndimage.generate_binary_structure(2, 1)) & ~lake
-        assert water_levels(log) == [pytest.approx(np.percentile(z[shore], 10), abs=0.006)]
-
-
-def test_a_lake_drawn_3_cells_too_large_still_gets_the_lakes_level(lakes, tmp_path):
-    """The README's reason for a low percentile of the shore: the largest lake (its surface at 556.5 m in the
-    DEM), drawn 75 m (3 cells) too large, its shore running up the slopes to 600 m and more, still gets
-    a level within 5 m of the lake's."""
-    z = read(INTERLAKEN)[0].astype(float)
-    nodata = str(tmp_path / "nodata.tif")
-    shade_dem(INTERLAKEN, nodata, NETWORK, ShadeOptions(water=lake_outline(lakes, tmp_path, 0), water_nodata=True))
-    surface = np.median(z[read(nodata)[0] == 0])
-    log = Recorder()
-    shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK,
-              ShadeOptions(water=lake_outline(lakes, tmp_path, 0, grow_m=75.0)), log)
-    assert abs(water_levels(log)[0] - surface) < 5.0, (water_levels(log), surface)
-
-
-def test_water_in_another_crs_lies_where_it_should(lakes, tmp_path):
-    """The lakes of a Swiss DEM (EPSG:2056) given in longitude and latitude burn the same cells."""
-    geographic = str(tmp_path / "lakes_wgs84.gpkg")
-    gdal.VectorTranslate(geographic, lakes, dstSRS="EPSG:4326", format="GPKG")
-    assert osr.SpatialReference(ogr.Open(geographic).GetLayer(0).GetSpatialRef().ExportToWkt()).GetAuthorityCode(
-        None) == "4326"
-    here = read(shaded_nodata(tmp_path, lakes))[0] == 0
-    path = str(tmp_path / "there.tif")
-    shade_dem(INTERLAKEN, path, NETWORK, ShadeOptions(water=geographic, water_nodata=True))
-    there = read(path)[0] == 0
-    assert here.sum() > 10000 and np.array_equal(here, there)
-
-
-def test_water_that_is_not_polygons_or_misses_the_dem_is_said(lakes, tmp_path):
-    lines = str(tmp_path / "lines.gpkg")
-    gdal.VectorTranslate(lines, lakes, format="GPKG", geometryType="MULTILINESTRING")
-    with pytest.raises(ShadingError, match="not polygons"):
-        shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(water=lines))
-    assert not (tmp_path / "out.tif").exists()
-    with pytest.raises(ShadingError, match="cannot be read as vector data"):
-        shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(water=str(tmp_path / "none.gpkg")))
-    far = str(tmp_path / "far.gpkg")
-    gdal.VectorTranslate(far, lakes, format="GPKG", dstSRS="EPSG:2056",
-                         SQLStatement="SELECT ST_Translate(geom, 100000, 0, 0) AS geom FROM water",
-                         SQLDialect="SQLITE")
-    log = Recorder()
-    assert np.array_equal(shaded(tmp_path, INTERLAKEN, "far", log, water=far), shaded(tmp_path, INTERLAKEN, "plain"))
-    assert any("No polygon of WATER" in message for message in log.warnings)
-
-
 @pytest.mark.parametrize("azimuth", [None, 200])
 def test_a_preview_extent_shades_exactly_those_cells_of_the_whole_run(helens, tmp_path, azimuth):
     """Mount St Helens has holes, so the preview's fill of only its own cells is checked too."""
@@ -368,65 +260,3 @@ def test_a_control_out_of_range_is_refused_by_name(helens, tmp_path, name, value
     with pytest.raises(ShadingError, match=name.upper()):
         shade_dem(helens, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(**{name: value}))
     assert not (tmp_path / "out.tif").exists()
-
-
-def test_a_sea_of_nodata_inside_water_polygons_comes_out_as_water(tmp_path):
-    """Where the DEM has no data at sea (as many coastal DEMs), WATER still gives the sea its tone."""
-    source = dem("kattegat_coast_lowland_3arcsec")
-    sea = water_polygons(source, str(tmp_path / "sea.gpkg"), **KATTEGAT_SEA)
-    z, dataset = read(source)
-    holes = str(tmp_path / "holes.tif")
-    gdal.Translate(holes, dataset, noData=-32768)
-    copy = gdal.Open(holes, gdal.GA_Update)
-    copy.GetRasterBand(1).WriteArray(np.where(z <= 0, -32768, z))
-    copy = None
-    plain, water = shaded(tmp_path, holes, "plain"), shaded(tmp_path, holes, "water", water=sea)
-    inside = shaded(tmp_path, source, "nodata", water=sea, water_nodata=True) == 0
-    assert (plain[inside] == 0).mean() > 0.9, "the sea is nodata without WATER"
-    assert np.all(water[inside] > 0) and np.std(water[inside]) <= 1.0
-
-
-def test_the_water_scan_of_a_whole_dem_can_be_cancelled(lakes, tmp_path):
-    class Stop(Recorder):
-        def cancelled(self):
-            return True
-
-    log = Stop()
-    with pytest.raises(Cancelled):
-        shade_dem(INTERLAKEN, str(tmp_path / "out.tif"), NETWORK, ShadeOptions(water=lakes), log)
-    assert not any(message.startswith(("Water: ", "Shading ")) for message in log.infos), "stopped while planning"
-    assert os.listdir(tmp_path) == []
-
-
-def box(x_min, x_max, y_min, y_max):
-    ring = ogr.Geometry(ogr.wkbLinearRing)
-    for x, y in ((x_min, y_min), (x_max, y_min), (x_max, y_max), (x_min, y_max), (x_min, y_min)):
-        ring.AddPoint_2D(x, y)
-    polygon = ogr.Geometry(ogr.wkbPolygon)
-    polygon.AddGeometry(ring)
-    return polygon
-
-
-def test_a_lake_drawn_in_two_pieces_is_one_body(lakes, tmp_path):
-    """Lake Thun cut in two features along a line: one level, so the same shading as the whole lake."""
-    source = ogr.Open(lakes)
-    layer = source.GetLayer(0)
-    shapes = [feature.GetGeometryRef().Clone() for feature in layer]
-    lake = max(shapes, key=lambda shape: shape.GetArea())
-    x_min, x_max, y_min, y_max = lake.GetEnvelope()
-    middle = (x_min + x_max) / 2
-    halves = [lake.Intersection(box(x_min - 1, middle, y_min - 1, y_max + 1)),
-              lake.Intersection(box(middle, x_max + 1, y_min - 1, y_max + 1))]
-    assert all(half.GetArea() > 0.2 * lake.GetArea() for half in halves)
-    pieces = str(tmp_path / "pieces.gpkg")
-    out = ogr.GetDriverByName("GPKG").CreateDataSource(pieces)
-    written = out.CreateLayer("water", layer.GetSpatialRef(), ogr.wkbMultiPolygon)
-    for shape in [s for s in shapes if s is not lake] + halves:
-        feature = ogr.Feature(written.GetLayerDefn())
-        feature.SetGeometry(ogr.ForceToMultiPolygon(shape))
-        written.CreateFeature(feature)
-    out = None
-    log = Recorder()
-    split = shaded(tmp_path, INTERLAKEN, "split", log, water=pieces)
-    assert np.array_equal(split, shaded(tmp_path, INTERLAKEN, "whole", water=lakes))
-    assert any(message.startswith(f"Water: {len(shapes)} bodies") for message in log.infos)

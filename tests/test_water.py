@@ -10,7 +10,7 @@ from osgeo import gdal, ogr, osr
 from rasters import read, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
-from test_controls import water_levels
+from test_controls_water import water_levels
 
 CELL = 30.0
 LAKE = (slice(40, 80), slice(40, 80))   # rows and columns of the lake
