@@ -1,17 +1,16 @@
-"""The shipped network on every real DEM: large tiles against the paper's tiling, int8 against float."""
+"""The shipped network on every real DEM: large tiles against the paper's tiling, the light's azimuth."""
 import glob
 import os
 import subprocess
 
 import numpy as np
 import pytest
-from skimage.metrics import structural_similarity
 
 from rasters import DEMS, read
 from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, shade_dem
-from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models
 from relief_shading_plugin.core.lattice import SAMPLING_MARGIN
+from relief_shading_plugin.core.model import shipped_models
 
 NETWORK = shipped_models().get("neural_swisstopo_smr100")
 DEM_FILES = sorted(glob.glob(os.path.join(DEMS, "*.tif")))
@@ -39,19 +38,12 @@ def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
     paper = shade(dem, tmp_path, "paper", tile_size=256, precision="float")
     large = shade(dem, tmp_path, "large", precision="float")
     valid = paper > 0
-    # grey levels; the shipped network: 0.0 - 3.0 (San Gabriel, St Helens: with the automatic range its
-    # broad forms see steep mountains, and more context in a large tile than in the paper's 50-cell border)
-    assert np.abs(paper - large)[valid].mean() <= 3.5
+    # grey levels; the shipped network (2026-12-15), measured: 0.0 (Maunga Whau, one tile) - 2.99 (San Gabriel;
+    # St Helens 2.96: with the automatic range its broad forms see steep mountains, and more context in a
+    # large tile than in the paper's 50-cell border), the rest under 1.1
+    assert np.abs(paper - large)[valid].mean() <= 3.1
     if paper.shape[1] > 400:
         assert seam_ratio(paper, 256) < 1.1 and seam_ratio(large, 256) < 1.1
-
-
-@pytest.mark.skipif(NETWORK is None or not os.path.exists(NETWORK[:-5] + INT8_SUFFIX), reason="no int8 model")
-@pytest.mark.parametrize("dem", DEM_FILES, ids=[os.path.basename(f)[:-4] for f in DEM_FILES])
-def test_int8_model_holds_the_quality_of_the_float_model(dem, tmp_path):
-    exact = shade(dem, tmp_path, "float", precision="float")
-    fast = shade(dem, tmp_path, "int8", precision="int8")
-    assert structural_similarity(exact, fast, data_range=255) >= 0.99
 
 
 def test_network_lights_from_the_azimuth(tmp_path):

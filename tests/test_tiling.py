@@ -7,6 +7,7 @@ from relief_shading_plugin.core import ShadeOptions, ShadingError, TileGeometry,
 from relief_shading_plugin.core.lattice import (SAMPLING_MARGIN, choose_tiles, computed_cells, lattice_polygon,
                                                 tiles_for_window)
 from relief_shading_plugin.core.model import load_model
+from relief_shading_plugin.core.normalise import check_k_range
 from relief_shading_plugin.core.rotation import Rotation
 from relief_shading_plugin.core.windows import Window, windows
 
@@ -27,6 +28,10 @@ def test_blending_weights_sum_to_one_everywhere(tiles, start, length):
         assert lo < hi, "every listed tile touches the range"
         total[lo - start:hi - start] += tiles.ramp()[lo - first:hi - first]
     np.testing.assert_allclose(total, 1.0, atol=1e-6)
+    ramp = tiles.ramp()   # linear ramps through the blend zone's cell centres, the same at both ends
+    assert np.all((ramp > 0) & (ramp <= 1)) and np.allclose(ramp, ramp[::-1], rtol=0, atol=1e-6)
+    if tiles.blend:
+        assert ramp[0] == pytest.approx(0.5 / tiles.blend)
 
 
 @given(st.integers(1, 50), st.integers(0, 200))
@@ -36,15 +41,22 @@ def test_reflect_matches_numpy_reflect_padding(size, pad):
     np.testing.assert_array_equal(values[indices], np.pad(values, pad, mode="reflect" if size > 1 else "edge"))
 
 
+def test_reflect_mirrors_fractional_positions_about_the_edge_cells():
+    np.testing.assert_allclose(reflect(np.array([-1.25, -0.5, 0.5, 3.5, 4.5, 5.25]), 5), [1.25, 0.5, 0.5, 3.5, 3.5, 2.75])
+
+
 def test_paper_tiles():
     tiles = TileGeometry(256, 156, 20)
     assert (tiles.border, tiles.step) == (50, 136)
     assert tiles.crop(np.zeros((1, 1, 256, 256))).shape == (1, 1, 156, 156)
-    assert tiles.resized(1024).output_size == 924
+    assert tiles.resized(1024) == TileGeometry(1024, 924, 20)
+    assert TileGeometry(256, 156, 10).resized(512) == TileGeometry(512, 412, 10), "the same blend"
 
 
 @pytest.mark.parametrize("args, message", [((250, 150), "multiple of 32"), ((256, 157), "centre"),
-                                           ((256, 156, 79), "BLEND")])
+                                           ((256, 258), "centre"), ((256, 0, 0), "centre"),
+                                           ((256, 156, 79), r"BLEND \(79\) must be between 0 and half the output "
+                                                            r"tile \(78 cells\)"), ((256, 156, -1), "BLEND")])
 def test_bad_tile_geometry(args, message):
     with pytest.raises(ShadingError, match=message):
         TileGeometry(*args)
@@ -54,6 +66,13 @@ def test_normalisation_uses_the_given_range_and_survives_a_flat_raster():
     z = np.array([100.0, 150.0, 200.0])
     np.testing.assert_allclose(normalise_elevation(z, 100, 200, 0, 0.2), [0, 0.1, 0.2], atol=1e-7)
     np.testing.assert_array_equal(normalise_elevation(z, 150, 150, 0.2, 0.4), np.float32(0.3))
+    np.testing.assert_allclose(normalise_elevation(z, 100, 300), [0, 0.25, 0.5], atol=1e-7)   # to 0 - 1 by default
+
+
+@pytest.mark.parametrize("k_min, k_max", [(1.2, 0.9), (-0.2, 0.5), (0.2, 1.01)])
+def test_a_k_range_beyond_0_to_1_is_refused(k_min, k_max):
+    with pytest.raises(ShadingError, match=r"must lie between 0 and 1"):
+        check_k_range(k_min, k_max)
 
 
 @pytest.mark.parametrize("size, azimuth", [(5000, 315), (5000, 352), (3000, 100), (1000, 315)])
