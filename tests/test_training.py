@@ -7,7 +7,9 @@ import sys
 
 import numpy as np
 import pytest
-import torch
+
+# torch has a CPU wheel for Python 3.11 only (requirements.txt): on Debian 13 and unstable training is left out
+torch = pytest.importorskip("torch", reason="torch is not installed (its CPU wheel is for Python 3.11 only): the training tests need it")
 from osgeo import gdal, osr
 
 from relief_shading_plugin.core.errors import ShadingError
