@@ -6,6 +6,8 @@ from xml.sax.saxutils import escape
 
 from osgeo import gdal
 
+from relief_shading_plugin.core.raster_io import check_free_space
+
 # DEFLATE with the horizontal predictor at every level, at level 1: four times as fast as the default
 # level 6, files 4 % larger (measured on a 5000 x 5000 shading), as this one step does not spread over a
 # cluster's workers; overviews averaged (nodata 0 stays out of them)
@@ -46,6 +48,11 @@ def write_cog(source, output, partial, progress):
     """Translate the raster at `source` into a COG at `partial`, then move it to `output` (the same
     folder, so the move is atomic). progress(fraction) follows GDAL's work. Ctrl-C (or SIGTERM) stops
     GDAL through its progress callback, which cannot raise, and then raises KeyboardInterrupt."""
+    raster = gdal.Open(source)
+    # one byte a cell, a third more for the overviews (DEFLATE makes it smaller, but not always much)
+    check_free_space(os.path.dirname(partial), raster.RasterXSize * raster.RasterYSize * 4 // 3,
+                     "the Cloud-Optimized GeoTIFF")
+    raster = None
     stop = []
     handlers = {number: signal.signal(number, lambda *_: stop.append(True)) for number in STOP_SIGNALS}
     try:

@@ -29,13 +29,3 @@ def models(tmp_path_factory):
 def san_gabriel():
     return dem("san_gabriel_mountains_30m")
 
-
-def pytest_report_header(config):
-    """The versions a run is about: the log of `make test-qgis` shows which QGIS it tested."""
-    import platform
-
-    import numpy
-    from osgeo import gdal
-    from qgis.core import Qgis
-    return (f"QGIS {Qgis.QGIS_VERSION}, GDAL {gdal.__version__}, Python {platform.python_version()}, "
-            f"numpy {numpy.__version__}")

@@ -138,6 +138,17 @@ def test_water_is_one_even_tone_and_far_shading_is_unchanged(lakes, tmp_path, ca
     assert any(message.startswith("Water: ") and "shore level" in message for message in log.infos)
 
 
+def test_water_leaves_gdal_without_a_warning(lakes, tmp_path):
+    """GDAL 3.11 deprecates the vector driver "Memory", which the water's layer on the grid used."""
+    warnings = []
+    gdal.PushErrorHandler(lambda level, number, message: warnings.append(message) if level == gdal.CE_Warning else None)
+    try:
+        shaded(tmp_path, INTERLAKEN, "water", water=lakes)
+    finally:
+        gdal.PopErrorHandler()
+    assert warnings == []
+
+
 def test_water_in_another_crs_lies_where_it_should(lakes, tmp_path):
     """The lakes of a Swiss DEM (EPSG:2056) given in longitude and latitude burn the same cells."""
     geographic = str(tmp_path / "lakes_wgs84.gpkg")

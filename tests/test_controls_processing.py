@@ -18,8 +18,9 @@ from qgis_run import ROOT, shade as shade_from_the_shell
 from rasters import dem, read
 from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import shipped_models
+from relief_shading_plugin.core.water import memory_vectors
 from relief_shading_plugin.shade_algorithm import ADVANCED_PARAMETERS, POLYGONS
-from test_processing import provider, run  # noqa: F401 (the registered provider, processing.run)
+from test_processing import model_output, provider, run  # noqa: F401 (the registered provider, processing.run)
 
 OPTIONAL = (Qgis.ProcessingParameterFlag.Optional if hasattr(Qgis, "ProcessingParameterFlag")
             else QgsProcessingParameterDefinition.Flag.FlagOptional)
@@ -95,7 +96,7 @@ def cells_inside(wkt, epsg, raster):
     dataset = gdal.Open(raster)
     mask = gdal.GetDriverByName("MEM").Create("", dataset.RasterXSize, dataset.RasterYSize, 1, gdal.GDT_Byte)
     mask.SetGeoTransform(dataset.GetGeoTransform())
-    source = ogr.GetDriverByName("Memory").CreateDataSource("")
+    source = memory_vectors().CreateDataSource("")
     layer = source.CreateLayer("water", spatial_reference(wkt=dataset.GetProjection()), ogr.wkbPolygon)
     feature = ogr.Feature(layer.GetLayerDefn())
     feature.SetGeometry(transformed(wkt, epsg, dataset.GetProjection()))
@@ -482,9 +483,10 @@ def test_graphical_model_with_the_controls_saved_and_loaded(provider, volcano, e
     assert loaded.fromFile(path)
     import processing
     shading = str(tmp_path / "shading.tif")
+    output = model_output(loaded, "shading")
     results = processing.run(loaded, {"dem": volcano, "lakes": parameters["WATER"], "area": parameters["EXTENT"],
-                                      "shade:shading": shading})
-    assert results["shade:shading"] == shading
+                                      output: shading})
+    assert results[output] == shading
     assert np.array_equal(pixels(shading), pixels(expected))
     assert metadata(shading) == metadata(expected)
 

@@ -92,20 +92,35 @@ def test_batch_of_two_dems(provider, tmp_path):
         assert gdal.Open(str(output)).GetSpatialRef().IsSame(gdal.Open(source).GetSpatialRef())
 
 
+def model_output(model, name):
+    """The name under which a graphical model takes and returns its output `name`: QGIS 3.22 prefixes
+    the id of the step that makes it ("shade:shading"), QGIS 3.40 and later do not ("shading")."""
+    names = [output.name() for output in model.outputDefinitions() if output.name().split(":")[-1] == name]
+    assert len(names) == 1, f"{name} among the model's outputs {[o.name() for o in model.outputDefinitions()]}"
+    return names[0]
+
+
 def test_graphical_model_chains_the_algorithm(provider, san_gabriel, tmp_path):
     import processing
     model = QgsProcessingModelAlgorithm()
     assert model.fromFile(os.path.join(HERE, "data", "neural_hillshade_statistics.model3"))
     shading, statistics = str(tmp_path / "shading.tif"), str(tmp_path / "statistics.html")
-    results = processing.run(model, {"dem": san_gabriel, "shade:shading": shading,
-                                     "statistics:statistics": statistics})
-    assert results["shade:shading"] == shading and os.path.exists(statistics)
+    output = model_output(model, "shading")
+    results = processing.run(model, {"dem": san_gabriel, output: shading,
+                                     model_output(model, "statistics"): statistics})
+    assert results[output] == shading and os.path.exists(statistics)
     assert gdal.Open(shading).GetMetadataItem("NEURAL_HILLSHADE_AZIMUTH") == "135"
     assert "Mean" in open(statistics).read()
 
 
-def test_result_opens_as_grey_shading_to_multiply_with_holes_transparent(provider, san_gabriel, tmp_path):
+def test_result_opens_as_grey_shading_to_multiply_with_holes_transparent(provider, san_gabriel, tmp_path,
+                                                                        monkeypatch):
     import processing
+    from processing.gui import Postprocessing
+    # QGIS's path without a main window (from 3.40 on it asks qgis.utils.iface; 3.22 never does):
+    # pytest-qgis's stand-in iface answers layerTreeView() with a MagicMock, which QGIS 3.44 hands to
+    # C++ (tests/test_desktop_qgis.py loads the result in the real desktop)
+    monkeypatch.setattr(Postprocessing, "iface", None, raising=False)
     elevation, _ = read(crop_dem(san_gabriel, tmp_path / "crop.tif", 300, 100, 200, 160))
     elevation[40:80, 50:120] = -9999   # a hole in the DEM
     source = write_dem(tmp_path / "holed.tif", elevation, nodata=-9999)

@@ -1,8 +1,10 @@
 """GDAL input and output: the elevation raster to shade and the 8-bit shading written safely."""
 import contextlib
 import os
+import shutil
 import tempfile
 import threading
+import traceback
 
 import numpy as np
 from osgeo import gdal
@@ -23,6 +25,28 @@ def gdal_exceptions():
     finally:
         if not previous:
             gdal.DontUseExceptions()
+
+
+@contextlib.contextmanager
+def _errors_ignored():
+    previous = gdal.GetUseExceptions()
+    gdal.DontUseExceptions()
+    gdal.PushErrorHandler("CPLQuietErrorHandler")
+    try:
+        yield
+    finally:
+        gdal.PopErrorHandler()
+        if previous:
+            gdal.UseExceptions()
+
+
+def check_free_space(folder, needed, what):
+    """Stop, in one line, where `folder` has less than `needed` bytes free for `what`: before the work
+    where the size is known, and when a write fails (a full disk is why, or the error stays GDAL's)."""
+    free = shutil.disk_usage(folder).free
+    if free < needed:
+        raise ShadingError(f"Not enough space in {folder}: {what} needs up to {needed / 1e6:.1f} MB there and "
+                           f"{free / 1e6:.1f} MB are free. Free some space or choose a folder on another disk.")
 
 
 def open_elevation(path, band_index):
@@ -97,6 +121,7 @@ class Elevations:
     def _fill(self, dataset, band_index, workdir):
         """Interpolate into holes, so that coastlines and gaps do not shade as cliffs."""
         path = os.path.join(workdir, "filled.tif")
+        check_free_space(workdir, 4 * self.width * self.height, "the DEM's copy with its holes filled")
         copy = gdal.Translate(path, dataset, bandList=[band_index], outputType=gdal.GDT_Float32,
                               creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"])
         gdal.FillNodata(copy.GetRasterBand(1), None, FILL_DISTANCE, 0)
@@ -129,6 +154,7 @@ def resampled(dataset, band_index, grid, workdir):
     """The band warped (cubic) onto `grid` in the same CRS, as a temporary GeoTIFF."""
     band_only = gdal.Translate(os.path.join(workdir, "band.vrt"), dataset, format="VRT", bandList=[band_index])
     path = os.path.join(workdir, "resampled.tif")
+    check_free_space(workdir, 4 * grid.width * grid.height, "the DEM resampled to the shading's cells")
     gdal.Warp(path, band_only, outputBounds=grid.bounds, width=grid.width, height=grid.height,
               resampleAlg="cubic", outputType=gdal.GDT_Float32, dstNodata=float("nan"),
               creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"], multithread=True)
@@ -146,7 +172,10 @@ class ShadingWriter:
         if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
             raise ShadingError(f"The output folder {folder} does not exist or is not writable; choose "
                                "another output file.")
-        self.path = path
+        self.path, self.folder = path, folder
+        # what GDAL writes at most: one byte a cell (DEFLATE makes it smaller, but not always much)
+        self.space = (grid.width * grid.height, f"the shading of {grid.width} x {grid.height} cells")
+        check_free_space(folder, *self.space)
         handle, self.partial = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".",
                                                 suffix=".partial.tif", dir=folder)
         os.close(handle)
@@ -167,11 +196,22 @@ class ShadingWriter:
         """Shading in [0, 1] becomes grey levels 1..255; 0 is nodata."""
         levels = (np.rint(np.clip(shading, 0.0, 1.0) * 254) + 1).astype(np.uint8)
         levels[~valid] = 0
-        self.band.WriteArray(levels, window.col, window.row)
+        with self._disk_full():
+            self.band.WriteArray(levels, window.col, window.row)
+
+    @contextlib.contextmanager
+    def _disk_full(self):
+        try:
+            yield
+        except RuntimeError as error:
+            traceback.clear_frames(error.__traceback__)   # GDAL's frames hold the dataset: discard() closes it
+            check_free_space(self.folder, *self.space)
+            raise
 
     def commit(self):
         self.band = None
-        self.dataset.FlushCache()
+        with self._disk_full():
+            self.dataset.FlushCache()
         self.dataset = None
         umask = os.umask(0)
         os.umask(umask)
@@ -179,7 +219,8 @@ class ShadingWriter:
         os.replace(self.partial, self.path)
 
     def discard(self):
-        self.band = self.dataset = None
+        with _errors_ignored():   # closing the partial file fails where the disk is full; it goes anyway
+            self.band = self.dataset = None
         for path in (self.partial, self.partial + ".aux.xml"):
             if os.path.exists(path):
                 os.remove(path)

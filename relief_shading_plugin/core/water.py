@@ -13,7 +13,7 @@ import numpy as np
 from osgeo import gdal, ogr, osr
 
 from .errors import Cancelled, ShadingError
-from .raster_io import CHUNK_ROWS
+from .raster_io import CHUNK_ROWS, check_free_space
 
 SHORE_PERCENTILE = 10   # of the elevations of the land cells along a body's edge: its water level
 POLYGONS = {ogr.wkbPolygon, ogr.wkbMultiPolygon, ogr.wkbCurvePolygon, ogr.wkbMultiSurface, ogr.wkbUnknown}
@@ -97,6 +97,12 @@ def _bodies(layer, transform):
     return _polygons(pieces.UnionCascaded()) if pieces.GetGeometryCount() else []
 
 
+def memory_vectors():
+    """OGR's in-memory vector driver: "MEM" from GDAL 3.11 on, which deprecates the name "Memory" (before
+    3.11 "MEM" is a raster driver only, and OGR finds no such vector driver)."""
+    return ogr.GetDriverByName("MEM") or ogr.GetDriverByName("Memory")
+
+
 def _on_grid(layer, projection):
     """The water bodies in the DEM's CRS, numbered 1, 2, ... in a memory layer."""
     target = None
@@ -111,7 +117,7 @@ def _on_grid(layer, projection):
         source_srs.SetAxisMappingStrategy(osr.OAMS_TRADITIONAL_GIS_ORDER)
         if not source_srs.IsSame(target):
             transform = osr.CoordinateTransformation(source_srs, target)
-    memory = ogr.GetDriverByName("Memory").CreateDataSource("water")
+    memory = memory_vectors().CreateDataSource("water")
     numbered = memory.CreateLayer("water", target, ogr.wkbPolygon)
     numbered.CreateField(ogr.FieldDefn("body", ogr.OFTInteger))
     bodies = _bodies(layer, transform)
@@ -161,6 +167,7 @@ def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir
     source, layer = _layer(path, layer_name)   # a layer lives only as long as its source
     memory, numbered, count = _on_grid(layer, projection)
     mask_path = os.path.join(workdir, "water.tif")
+    check_free_space(workdir, 4 * grid.width * grid.height, "the water mask")
     mask = gdal.GetDriverByName("GTiff").Create(mask_path, grid.width, grid.height, 1, gdal.GDT_Int32,
                                                 ["TILED=YES", "COMPRESS=DEFLATE", "BIGTIFF=IF_SAFER"])
     mask.SetGeoTransform(grid.geotransform)
