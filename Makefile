@@ -15,8 +15,9 @@ CONFIG ?=
 STEPS ?=
 SEED ?=
 MODEL ?=
+QGIS ?= 3.40
 
-.PHONY: setup test shade package models train train-smoke crossval quality bench clean
+.PHONY: setup test test-qgis shade package models train train-smoke crossval quality bench clean
 
 setup: $(STAMP)
 
@@ -47,6 +48,11 @@ package: setup
 
 test: setup package
 	$(PYTHON) -m pytest -q
+
+# make shade and make test in a Debian that packages QGIS $(QGIS) (3.40: Debian 13; 3.44: unstable), as root:
+# the system is made once with debootstrap, outside the clone, and reused; a clean clone of HEAD runs in it
+test-qgis:
+	scripts/test_qgis.sh $(QGIS)
 
 shade: setup package
 	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)

@@ -34,7 +34,8 @@ build_system() {
   started=$SECONDS
   rm -rf "$ROOT.partial"
   echo "== building Debian $SUITE for QGIS $QGIS in $ROOT (once; later runs reuse it)"
-  debootstrap --variant=minbase --include=make,ca-certificates "$SUITE" "$ROOT.partial" "$mirror"
+  debootstrap --variant=minbase --include=make,ca-certificates "$SUITE" "$ROOT.partial" "$mirror" \
+    > "$ROOT.debootstrap.log" 2>&1 || { tail -20 "$ROOT.debootstrap.log"; exit 1; }
   # unstable's Release file may be older than its Valid-Until stamp says it should be
   echo 'Acquire::Check-Valid-Until "false";' > "$ROOT.partial/etc/apt/apt.conf.d/99no-check-valid-until"
   mv "$ROOT.partial" "$ROOT"
