@@ -1,6 +1,6 @@
 # Neural Hillshade. `make shade` and `make test` do all the set-up on a fresh Debian 12 or 13 machine.
 SHELL := /bin/bash
-APT_PACKAGES := qgis python3-qgis qgis-providers gdal-bin python3-gdal python3-venv python3-setuptools python3-matplotlib python3-pyproj xvfb xauth
+APT_PACKAGES := qgis python3-qgis qgis-providers gdal-bin python3-gdal python3-venv python3-pip python3-setuptools python3-matplotlib python3-pyproj xvfb xauth
 VENV := .venv
 PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
