@@ -130,6 +130,9 @@ def run_pip(command, log, cancelled):
         raise InstallError("The installation of onnxruntime was cancelled.")
     if process.returncode:
         last = next((line for line in reversed(output) if line.strip()), "no output")
+        if "No module named pip" in last:   # Debian 13 installs QGIS without it
+            raise InstallError(f"{command[0]} has no pip: install pip for it first (Debian, Ubuntu: apt install "
+                               f"python3-pip) and install onnxruntime again, or by hand: {install_hint()}.")
         raise InstallError(f"pip failed ({last}). To install onnxruntime by hand, {install_hint()}.")
 
 

@@ -4,6 +4,7 @@ installs into a fresh profile, and qgis_process then shades with it. pip's cache
 keeps the download between runs."""
 import json
 import os
+import re
 import subprocess
 import sys
 import zipfile
@@ -151,3 +152,12 @@ def test_install_into_a_fresh_profile_then_qgis_process_shades(tmp_path):
     shaded = gdal.Open(output)
     assert (shaded.RasterXSize, shaded.RasterYSize) == (327, 468)
     assert shaded.GetRasterBand(1).ReadAsArray().max() > 200
+
+
+def test_a_python_without_pip_is_told_to_get_pip_first(clean_path, tmp_path, monkeypatch):
+    subprocess.run([SYSTEM_PYTHON, "-m", "venv", "--without-pip", str(tmp_path / "bare")], check=True)
+    python = str(tmp_path / "bare" / "bin" / "python3")
+    monkeypatch.setattr(dependencies, "find_python", lambda: python)
+    with pytest.raises(dependencies.InstallError, match=rf"^{re.escape(python)} has no pip: install pip for it "
+                                                        r"first \(Debian, Ubuntu: apt install python3-pip\)"):
+        dependencies.install(str(tmp_path / "profile"), log=lambda line: None)
