@@ -50,7 +50,8 @@ if compgen -G '/usr/local/share/ca-certificates/*' >/dev/null; then
   cp /usr/local/share/ca-certificates/* "$ROOT/usr/local/share/ca-certificates/"
 fi
 rm -rf "$ROOT/build/neural-hillshade" && mkdir -p "$ROOT/build/neural-hillshade" "$ROOT/build/shared"
-git clone -q --no-local "$SOURCE" "$ROOT/build/neural-hillshade"
+git clone -q --no-local --no-checkout "$SOURCE" "$ROOT/build/neural-hillshade"
+git -C "$ROOT/build/neural-hillshade" checkout -q --detach "$(git -C "$SOURCE" rev-parse HEAD)"
 echo "== $(git -C "$SOURCE" log -1 --format='%h %s' HEAD) in Debian $SUITE"
 
 # a private mount namespace: the mounts vanish with this process, however it ends
