@@ -28,4 +28,3 @@ def models(tmp_path_factory):
 @pytest.fixture(scope="session")
 def san_gabriel():
     return dem("san_gabriel_mountains_30m")
-
