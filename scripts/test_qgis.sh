@@ -34,7 +34,7 @@ build_system() {
   started=$SECONDS
   rm -rf "$ROOT.partial"
   echo "== building Debian $SUITE for QGIS $QGIS in $ROOT (once; later runs reuse it)"
-  debootstrap --variant=minbase --include=make,ca-certificates "$SUITE" "$ROOT.partial" "$mirror" \
+  debootstrap --variant=minbase --include=make,ca-certificates,git "$SUITE" "$ROOT.partial" "$mirror" \
     > "$ROOT.debootstrap.log" 2>&1 || { tail -20 "$ROOT.debootstrap.log"; exit 1; }
   # unstable's Release file may be older than its Valid-Until stamp says it should be
   echo 'Acquire::Check-Valid-Until "false";' > "$ROOT.partial/etc/apt/apt.conf.d/99no-check-valid-until"
@@ -64,6 +64,8 @@ unshare --mount --propagation private bash -euo pipefail -c '
   exec env -i PATH=/usr/sbin:/usr/bin:/sbin:/bin HOME=/root LANG=C.UTF-8 QT_QPA_PLATFORM=offscreen CI="${CI:-}" \
     chroot "$root" bash -euo pipefail -c "
       update-ca-certificates >/dev/null
+      # git: tests compare with earlier commits of the clone (systems built before it was included lack it)
+      command -v git >/dev/null || { apt-get update -q && apt-get install -y -q --no-install-recommends git; }
       cd /build/neural-hillshade
       make shade
       echo \"== \$(qgis_process.bin --version 2>/dev/null | grep -m1 QGIS), \$(. /etc/os-release && echo \$PRETTY_NAME)\"
