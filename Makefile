@@ -1,6 +1,6 @@
-# Neural Hillshade. `make shade` and `make test` do all the set-up on a fresh Debian 12 machine.
+# Neural Hillshade. `make shade` and `make test` do all the set-up on a fresh Debian 12 or 13 machine.
 SHELL := /bin/bash
-APT_PACKAGES := qgis python3-qgis qgis-providers gdal-bin python3-gdal python3-venv python3-matplotlib python3-pyproj xvfb xauth
+APT_PACKAGES := qgis python3-qgis qgis-providers gdal-bin python3-gdal python3-venv python3-pip python3-setuptools python3-matplotlib python3-pyproj xvfb xauth
 VENV := .venv
 PYTHON := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -15,8 +15,9 @@ CONFIG ?=
 STEPS ?=
 SEED ?=
 MODEL ?=
+QGIS ?= 3.40
 
-.PHONY: setup test shade package models train train-smoke crossval quality bench mutants clean
+.PHONY: setup test test-qgis shade package models train train-smoke crossval quality bench mutants clean
 
 setup: $(STAMP)
 
@@ -47,6 +48,11 @@ package: setup
 
 test: setup package
 	$(PYTHON) -m pytest -q
+
+# make shade and make test in a Debian that packages QGIS $(QGIS) (3.40: Debian 13; 3.44: unstable), as root:
+# the system is made once with debootstrap, outside the clone, and reused; a clean clone of HEAD runs in it
+test-qgis:
+	scripts/test_qgis.sh $(QGIS)
 
 shade: setup package
 	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)

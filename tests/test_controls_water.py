@@ -184,3 +184,14 @@ def test_a_lake_drawn_in_two_pieces_is_one_body(lakes, tmp_path):
     split = shaded(tmp_path, INTERLAKEN, "split", log, water=pieces)
     assert np.array_equal(split, shaded(tmp_path, INTERLAKEN, "whole", water=lakes))
     assert any(message.startswith(f"Water: {len(shapes)} bodies") for message in log.infos)
+
+
+def test_water_leaves_gdal_without_a_warning(lakes, tmp_path):
+    """GDAL 3.11 deprecates the vector driver "Memory", which the water's layer on the grid used."""
+    warnings = []
+    gdal.PushErrorHandler(lambda level, number, message: warnings.append(message) if level == gdal.CE_Warning else None)
+    try:
+        shaded(tmp_path, INTERLAKEN, "water", water=lakes)
+    finally:
+        gdal.PopErrorHandler()
+    assert warnings == []
