@@ -16,6 +16,7 @@ STEPS ?=
 SEED ?=
 MODEL ?=
 QGIS ?= 3.40
+THREADS ?=
 
 .PHONY: setup test test-qgis shade package models train train-smoke crossval quality bench mutants clean
 
@@ -58,7 +59,7 @@ shade: setup package
 	$(PYTHON) scripts/shade.py $(DEM) -- $(ARGS)
 
 train: setup
-	$(PYTHON) -m training.train $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) \
+	$(PYTHON) -m training.train $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) $(if $(THREADS),--threads $(THREADS)) \
 	  $(if $(SEED),--seed $(SEED)) --out training/runs/interlaken$(SEED)
 
 # cross-validation inside the training region (3 folds), over 3 seeds

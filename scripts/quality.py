@@ -102,7 +102,8 @@ def main(argv=None):
     for dem, rows in result["interlaken"].items():
         for name, f in rows.items():
             print(f"yardstick, {dem:22s} {name:17s} r_relief {f['r_relief']:.3f}  r_detail {f['r_detail']:.3f}  "
-                  f"flat_std {f['flat_std']:.3f}  ssim {f['ssim']:.3f}")
+                  f"flat_std {f['flat_std']:.3f}  ssim {f['ssim']:.3f}  detail_energy {f['detail_energy']:.2f}  "
+                  f"edge_energy {f['edge_energy']:.2f}")
     for name, ratio in result["contrast"].items():
         print(f"contrast std(neural) / std(gdaldem), {name:36s} {ratio:.2f}")
     print("San Gabriel crops alone vs whole, mean abs difference (grey levels): "

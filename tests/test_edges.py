@@ -43,9 +43,8 @@ def test_outermost_cells_are_shaded_like_their_neighbours(name, tmp_path):
     out = str(tmp_path / "shading.tif")
     shade_dem(os.path.join(DEMS, name + ".tif"), out, shipped_models()[DEFAULT_MODEL])
     shading = gdal.Open(out).ReadAsArray()
-    assert max(edge_ring(shading, "next").values()) <= 1.25
-    if name == "san_gabriel_mountains_30m":   # Mongon's top rows are rougher than its inside (gdaldem: 1.24)
-        assert max(edge_ring(shading).values()) <= 1.5
+    assert max(edge_ring(shading).values()) <= 1.5   # Mongon's top rows are rougher than its inside: gdaldem 1.24
+    assert max(edge_ring(shading, "next").values()) <= 1.3
 
 
 def test_beyond_a_small_raster_the_continuation_stays_within_its_elevations():

@@ -35,7 +35,8 @@ class Config:
     output_size: int = 156
     # filters per level; with coarse_unet one level less (the paper: 6 levels, doubling 8 16 ... 256)
     channels: tuple = (16, 32, 32, 64, 64)
-    padding: str = "zeros"         # the convolutions' padding at a tile's edges; "replicate": no seams on flat land
+    padding: str = "replicate"     # the convolutions' padding at a tile's edges; "zeros" (the paper's) darkens flat
+                                   # land near a tile's edges: a grid of tile overlaps shows on the sea
     upsampling: str = "nearest"    # 1x1 conv + nearest doubling; "transposed": the paper's
     slope_features: bool = True    # SlopeShading (see model.py); False: the paper's plain U-Net
     lights: tuple = (225, 270, 360)   # azimuths of extra fixed Lambert features (SlopeShading)
@@ -47,10 +48,10 @@ class Config:
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     # weight of the band-energy term: local energy (sigma 4 cells) of the detail band (sigma 1 - 8) and of
     # the edge band (sigma 0.5 - 2) matched to the relief's; MSE alone shrinks detail it cannot place
-    energy_weight: float = 0.0
+    energy_weight: float = 10.0
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
-    steps: int = 750
+    steps: int = 500
     lr: float = 1e-3
     lr_final: float = 1e-5         # cosine decay after warm-up (deviation: the paper keeps 1e-3)
     warmup_steps: int = 100
