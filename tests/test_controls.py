@@ -25,7 +25,7 @@ INTERLAKEN = os.path.join(SHARED, "data", "interlaken", "dem_terraintiles_25m.ti
 TONES = {"aerial_perspective": 0.6, "contrast": 1.5, "brightness": 0.4, "flat_detail": 1.0}
 # the README's figures, stated here rather than taken from the code under test
 FLAT_GREY = (1 + 254 * 0.77, 1 + 254 * 0.80)   # "the network's grey of flat land ... 0.77 - 0.80", as grey levels
-INTERLAKEN_WATER = 197        # "the water's tone has std 0 (one grey level, 197)"
+INTERLAKEN_WATER = 198        # "the water's tone has std 0 (one grey level, 198)"
 FLAT_DETAIL_STEEP = 10.0      # degrees: "fading smoothly to none at 10°"
 BLACK, WHITE = 1, 255         # shading 0 and 1 as grey levels (0 is nodata)
 

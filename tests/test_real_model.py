@@ -38,10 +38,10 @@ def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
     paper = shade(dem, tmp_path, "paper", tile_size=256, precision="float")
     large = shade(dem, tmp_path, "large", precision="float")
     valid = paper > 0
-    # grey levels; the shipped network (2026-12-15), measured: 0.0 (Maunga Whau, one tile) - 2.99 (San Gabriel;
-    # St Helens 2.96: with the automatic range its broad forms see steep mountains, and more context in a
-    # large tile than in the paper's 50-cell border), the rest under 1.1
-    assert np.abs(paper - large)[valid].mean() <= 3.1
+    # grey levels; the shipped network (2026-12-16, replicate padding), measured: 0.0 (Maunga Whau, one tile)
+    # - 2.01 (St Helens; San Gabriel 1.68: steep mountains, whose broad forms see more context in a large tile
+    # than in the paper's 50-cell border), the rest under 0.9
+    assert np.abs(paper - large)[valid].mean() <= 2.1
     if paper.shape[1] > 400:
         assert seam_ratio(paper, 256) < 1.1 and seam_ratio(large, 256) < 1.1
 

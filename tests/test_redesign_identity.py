@@ -101,7 +101,7 @@ def _parameter_sets(name, path, folder):
     lakes = _lakes(path, folder)
     return {**sets,
             "controls": {"aerial_perspective": 0.4, "contrast": 1.3, "brightness": 0.2, "flat_detail": 0.5},
-            "water": {"water": lakes, "contrast": 0.8},
+            "water": {"water": lakes, "contrast": 0.8, "brightness": 0.1},
             "water-nodata": {"water": lakes, "water_layer": "lakes", "water_nodata": True, "azimuth": 100.0},
             "extent": {"extent": _extent(path)},
             "extent-turned-water": {"extent": _extent(path), "azimuth": 260.0, "water": lakes},
