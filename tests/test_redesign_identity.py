@@ -37,8 +37,8 @@ def _tree_of(commit, folder):
     except (OSError, subprocess.CalledProcessError) as error:
         pytest.skip(f"commit {commit} is not in this clone ({error}): fetch the full history to compare")
     tree = folder / "tree"
-    with tarfile.open(archive) as files:
-        files.extractall(tree)
+    with tarfile.open(archive) as files:   # Python 3.12+ warns without a filter; 3.11.2 (Debian 12) has none
+        files.extractall(tree, **({"filter": "data"} if hasattr(tarfile, "data_filter") else {}))
     os.symlink(os.path.join(ROOT, "models"), tree / "models")
     return str(tree)
 
