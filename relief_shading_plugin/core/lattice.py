@@ -10,7 +10,8 @@ import math
 import numpy as np
 
 from .errors import ShadingError
-from .tiling import SIZE_MULTIPLE, TileGeometry, reflect
+from .rotation import Extension
+from .tiling import SIZE_MULTIPLE, TileGeometry
 from .windows import Window, cut
 
 SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
@@ -91,12 +92,10 @@ def area_windows(rotation, tiles, area, size):
 
 
 def _reflected_span(low, high, size):
-    """First and last cell that sampling between grid positions `low` and `high` reads, mirrored at the
-    raster's edges (a cell more on each side, so rounding never leaves one out), and the edge cell
-    that positions beyond the raster are reflected through."""
-    positions = np.arange(math.floor(low) - 1, math.ceil(high) + 2)
-    cells = np.concatenate([reflect(positions, size), np.clip(positions[[0, -1]], 0, size - 1)])
-    return int(cells.min()), int(cells.max())
+    """First and last cell that sampling between grid positions `low` and `high` reads (rotation's
+    Extension: mirror images and the edge cells they are reflected through), a cell more on each side
+    so that rounding never leaves one out."""
+    return Extension(np.arange(math.floor(low) - 1, math.ceil(high) + 2), size).span
 
 
 def read_region(rotation, tiles, height, width, needed):
