@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass
 
 from .blocks import write_shading
+from .cache import ShadingCache
 from .errors import Cancelled, ShadingError
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
 from .parameter_table import WINDOW
@@ -25,7 +26,7 @@ from .raster_io import PlannedElevations, gdal_exceptions, open_elevation, refus
 from .windows import Window, cut
 
 __all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
-           "ShadeResult", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut", "gdal_exceptions",
+           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut", "gdal_exceptions",
            "load_model", "named", "naming", "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
 
 
@@ -107,10 +108,11 @@ def shade_area(plan, model, area, path, report=None, workdir=None):
         return write_shading(plan, model, elevations, area_windows, path, area, report or Report())
 
 
-def shade_dem(input_path, output_path, model_path, options=None, report=None, folder=None):
+def shade_dem(input_path, output_path, model_path, options=None, report=None, folder=None, cache=None):
     """Shade band `options.band` of a DEM into an 8-bit GeoTIFF at `output_path`; returns a ShadeResult.
     `folder`: the caller's run folder, which takes the temporary files and the shading itself
-    (folder/shading.tif) for the caller to move to `output_path`; by default a temporary folder."""
+    (folder/shading.tif) for the caller to move to `output_path`; by default a temporary folder.
+    `cache`: a ShadingCache kept between runs (the live view's), so that a run repeats no work of the last."""
     options, report = options or ShadeOptions(), report or Report()
     started = time.perf_counter()
     with gdal_exceptions(), _run_folder(folder) as workdir:
