@@ -1,12 +1,15 @@
-"""The QGIS plugin: it registers the Processing provider and, in desktop QGIS whose Python lacks
-onnxruntime, offers to install it into the user's QGIS profile (dependencies.py does the work)."""
+"""The QGIS plugin: it registers the Processing provider, adds the dock "Neural hillshade view" (live_view.py)
+with its button and menu entry, and, in desktop QGIS whose Python lacks onnxruntime, offers to install it
+into the user's QGIS profile (dependencies.py does the work)."""
 import numpy
 from qgis.core import Qgis, QgsApplication, QgsMessageLog, QgsTask
 from qgis.PyQt.QtCore import Qt, QTimer
+from qgis.PyQt.QtGui import QIcon
 from qgis.PyQt.QtWidgets import QMessageBox, QProgressDialog
 
 from . import dependencies
-from .provider import NeuralHillshadeProvider
+from .live_view import LAYER_NAME, LiveView
+from .provider import ICON, NeuralHillshadeProvider
 
 TITLE = "Neural Hillshade"
 
@@ -21,6 +24,7 @@ class NeuralHillshadePlugin:
         self.provider = None
         self.task = None
         self.progress = None
+        self.live_view = None
 
     def initProcessing(self):  # noqa: N802 (QGIS's name)
         self.provider = NeuralHillshadeProvider()
@@ -28,6 +32,15 @@ class NeuralHillshadePlugin:
 
     def initGui(self):  # noqa: N802
         self.initProcessing()
+        self.live_view = LiveView(self.iface)
+        self.iface.addDockWidget(Qt.DockWidgetArea.RightDockWidgetArea, self.live_view)
+        self.live_view.hide()
+        toggle = self.live_view.toggleViewAction()   # checked while the dock is open
+        toggle.setIcon(QIcon(ICON))
+        toggle.setText(LAYER_NAME)
+        toggle.setToolTip("Shade what the map shows, live, as you pan, zoom and change the settings")
+        self.iface.addToolBarIcon(toggle)
+        self.iface.addPluginToRasterMenu(TITLE, toggle)
         if not dependencies.onnxruntime_found():
             # once QGIS has started (the start, and a project or script given to it, not held up), or
             # at once when the plugin is enabled in a running QGIS
@@ -37,6 +50,12 @@ class NeuralHillshadePlugin:
                 self.iface.initializationCompleted.connect(self.offer_soon)
 
     def unload(self):
+        if self.live_view is not None:
+            toggle = self.live_view.toggleViewAction()
+            self.iface.removeToolBarIcon(toggle)
+            self.iface.removePluginRasterMenu(TITLE, toggle)
+            self.live_view.close_session()
+            self.live_view = None
         registry = QgsApplication.processingRegistry()
         if registry.providerById(NeuralHillshadeProvider.ID):
             registry.removeProvider(NeuralHillshadeProvider.ID)

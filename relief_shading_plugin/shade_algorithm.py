@@ -50,20 +50,30 @@ HELP = "\n".join((
     "(2021), Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"))
 
 
+def grey_shading(layer):
+    """The renderer of a shading layer: plain grey, 1 darkest to 255 white (0, no data, transparent)."""
+    renderer = QgsSingleBandGrayRenderer(layer.dataProvider(), 1)
+    stretch = QgsContrastEnhancement(layer.dataProvider().dataType(1))
+    stretch.setContrastEnhancementAlgorithm(
+        QgsContrastEnhancement.ContrastEnhancementAlgorithm.StretchToMinimumMaximum)
+    stretch.setMinimumValue(1)
+    stretch.setMaximumValue(255)
+    renderer.setContrastEnhancement(stretch)
+    return renderer
+
+
+def style_as_shading(layer):
+    """Shows a shading layer plain grey, multiplied over the layers beneath it."""
+    layer.setRenderer(grey_shading(layer))
+    layer.setBlendMode(QPainter.CompositionMode.CompositionMode_Multiply)
+    layer.triggerRepaint()
+
+
 class GreyShadingStyle(QgsProcessingLayerPostProcessorInterface):
     """Shows the result as a plain grey shading, multiplied over the layers beneath it."""
 
     def postProcessLayer(self, layer, context, feedback):  # noqa: N802 (QGIS's name)
-        renderer = QgsSingleBandGrayRenderer(layer.dataProvider(), 1)
-        stretch = QgsContrastEnhancement(layer.dataProvider().dataType(1))
-        stretch.setContrastEnhancementAlgorithm(
-            QgsContrastEnhancement.ContrastEnhancementAlgorithm.StretchToMinimumMaximum)
-        stretch.setMinimumValue(1)
-        stretch.setMaximumValue(255)
-        renderer.setContrastEnhancement(stretch)
-        layer.setRenderer(renderer)
-        layer.setBlendMode(QPainter.CompositionMode.CompositionMode_Multiply)
-        layer.triggerRepaint()
+        style_as_shading(layer)
 
 
 class FeedbackReport(Report):

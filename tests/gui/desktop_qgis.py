@@ -1,6 +1,6 @@
 """Drives a real desktop QGIS with the plugin: started by run_desktop_qgis.py as
 `qgis --code tests/gui/desktop_qgis.py`, with NEURAL_HILLSHADE_DESKTOP holding its settings as JSON:
-{"dem": DEM, "out": FOLDER, "offer": true|false}.
+{"dem": DEM, "out": FOLDER, "offer": true|false, "gui": this folder}.
 
 With "offer", QGIS's Python has no onnxruntime: the plugin's offer must appear, is answered Install
 and the installation must finish. Then the DEM is loaded (tinted), the Processing dialog of
@@ -12,39 +12,26 @@ go to FOLDER (offer.png, dialog.png, dialog_controls.png, canvas.png), and QGIS 
 import json
 import os
 import sys
-import time
-import traceback
 
 import processing
-from qgis.core import (QgsApplication, QgsColorRampShader, QgsGradientColorRamp, QgsGradientStop, QgsProject,
-                       QgsRasterShader, QgsSingleBandPseudoColorRenderer)
+from qgis.core import QgsApplication, QgsProject
 from qgis.PyQt.QtCore import QPoint, QTimer
-from qgis.PyQt.QtGui import QColor, QPainter
+from qgis.PyQt.QtGui import QPainter
 from qgis.PyQt.QtWidgets import QApplication, QMessageBox, QProgressDialog, QScrollArea
 from qgis.utils import iface, plugins
 
 ALGORITHM = "neuralhillshade:shade"
 PLUGIN = "neural_hillshade"
 SETTINGS = json.loads(os.environ["NEURAL_HILLSHADE_DESKTOP"])
+sys.path.insert(0, SETTINGS["gui"])   # QGIS runs this file's text: no __file__ to find its neighbours by
+import qgis_script  # noqa: E402
+from qgis_script import tint, wait_for  # noqa: E402
+
 report = {}
 
 
 def save(widget, name):
-    path = os.path.join(SETTINGS["out"], name)
-    assert widget.grab().save(path), f"could not write {path}"
-    report.setdefault("screenshots", []).append(path)
-
-
-def wait_for(condition, seconds, what):
-    """Yields (to the event loop) until condition() returns something true, which it returns."""
-    deadline = time.monotonic() + seconds
-    while True:
-        found = condition()
-        if found:
-            return found
-        if time.monotonic() > deadline:
-            raise TimeoutError(f"waited {seconds} s for {what}")
-        yield 0.2
+    qgis_script.save(widget, SETTINGS["out"], name, report)
 
 
 def visible(kind):
@@ -64,19 +51,6 @@ def answer_the_offer():
     failure = visible(QMessageBox)
     assert failure is None, f"the installation failed: {failure.text()}"
     report["installed"] = [item.text() for item in iface.messageBar().items()]
-
-
-def tint(layer):
-    """Hypsometric colours under the shading, as a map would have them."""
-    stats = layer.dataProvider().bandStatistics(1)
-    colours = ["#5d8c4a", "#a9c07a", "#e8dca0", "#c8a27a", "#f4f1ec"]
-    ramp = QgsGradientColorRamp(QColor(colours[0]), QColor(colours[-1]), False,
-                                [QgsGradientStop(i / 4, QColor(c)) for i, c in enumerate(colours[1:-1], 1)])
-    shader = QgsColorRampShader(stats.minimumValue, stats.maximumValue, ramp)
-    shader.classifyColorRamp(5)
-    raster_shader = QgsRasterShader()
-    raster_shader.setRasterShaderFunction(shader)
-    layer.setRenderer(QgsSingleBandPseudoColorRenderer(layer.dataProvider(), 1, raster_shader))
 
 
 def scenario():
@@ -139,19 +113,4 @@ def scenario():
                              "profile": QgsApplication.qgisSettingsDirPath()}
 
 
-def step(steps):
-    """Run the next part of the scenario after the delay the previous part yielded; then quit."""
-    try:
-        QTimer.singleShot(int(next(steps) * 1000), lambda: step(steps))
-        return
-    except StopIteration:
-        pass
-    except Exception:  # noqa: BLE001 (everything that went wrong goes into the report)
-        report["error"] = traceback.format_exc()
-    with open(os.path.join(SETTINGS["out"], "report.json"), "w") as file:
-        json.dump(report, file, indent=1)
-    QgsProject.instance().clear()   # QGIS 3.22 crashes when it quits with layers still loaded
-    QgsApplication.exit(1 if "error" in report else 0)
-
-
-QTimer.singleShot(500, lambda: step(scenario()))
+QTimer.singleShot(500, lambda: qgis_script.run_scenario(scenario(), report, SETTINGS["out"]))

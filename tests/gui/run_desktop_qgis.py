@@ -35,23 +35,34 @@ def fresh_profile(profiles):
     return profile
 
 
-def run_desktop_qgis(out, dem="mount_st_helens_volcano_30m", offer=False, timeout=240):
-    """Returns (the finished xvfb-run process, the driver's report or None)."""
+def run_qgis(driver, variable, settings, out, timeout, onnxruntime=True, screen=SCREEN):
+    """Desktop QGIS under Xvfb, in a fresh profile with the plugin, running the script `driver` with
+    `settings` (plus "out" and "gui", this folder) as JSON in the environment `variable`; its Python
+    has this project's onnxruntime unless not `onnxruntime`. Returns (the finished xvfb-run process,
+    the driver's report or None)."""
     os.makedirs(out, exist_ok=True)
     with tempfile.TemporaryDirectory() as work:
         profiles = os.path.join(work, "profiles")
         fresh_profile(profiles)
-        dem_copy = shutil.copy(os.path.join(DEMS, dem + ".tif"), work)
-        env = dict(os.environ, QT_QPA_PLATFORM="xcb", PROJ_DATA="/usr/share/proj", GDAL_PAM_ENABLED="NO",
-                   NEURAL_HILLSHADE_DESKTOP=json.dumps({"dem": dem_copy, "out": os.path.abspath(out), "offer": offer}))
+        settings = dict(settings, out=os.path.abspath(out), gui=os.path.dirname(DRIVER))
+        env = dict(os.environ, QT_QPA_PLATFORM="xcb", PROJ_DATA="/usr/share/proj", GDAL_PAM_ENABLED="NO")
+        env[variable] = json.dumps(settings)
         env.pop("PYTHONPATH", None)
-        if not offer:   # QGIS's Python is the system one: onnxruntime comes from this project's venv
+        if onnxruntime:   # QGIS's Python is the system one: onnxruntime comes from this project's venv
             env["PYTHONPATH"] = os.pathsep.join(site.getsitepackages())
-        command = ["xvfb-run", "--auto-servernum", "--server-args", SCREEN, "qgis", "--profiles-path", profiles,
-                   "--noversioncheck", "--nologo", "--code", DRIVER]
+        command = ["xvfb-run", "--auto-servernum", "--server-args", screen, "qgis", "--profiles-path", profiles,
+                   "--noversioncheck", "--nologo", "--code", driver]
         done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=timeout, cwd=work)
     report = os.path.join(out, "report.json")
     return done, (json.load(open(report)) if os.path.exists(report) else None)
+
+
+def run_desktop_qgis(out, dem="mount_st_helens_volcano_30m", offer=False, timeout=240):
+    """Returns (the finished xvfb-run process, the driver's report or None)."""
+    with tempfile.TemporaryDirectory() as work:
+        dem_copy = shutil.copy(os.path.join(DEMS, dem + ".tif"), work)
+        return run_qgis(DRIVER, "NEURAL_HILLSHADE_DESKTOP", {"dem": dem_copy, "offer": offer}, out, timeout,
+                        onnxruntime=not offer)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,127 @@
+"""The widgets of the live view's dock: the DEM, the light, the terrain range, the four tone controls,
+water and the model, each built from its entry in the core's parameter table (label, range, default,
+help as tooltip), and the buttons and status line. It knows nothing of shading: `changed` says a
+control moved, `values()` reads them as ShadeOptions' fields."""
+from qgis.core import Qgis, QgsMapLayerProxyModel
+from qgis.gui import QgsDoubleSpinBox, QgsMapLayerComboBox
+from qgis.PyQt.QtCore import QLocale, pyqtSignal
+from qgis.PyQt.QtWidgets import (QComboBox, QFormLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit, QPushButton,
+                                 QVBoxLayout, QWidget)
+
+from .core import PARAMETERS
+
+BY_NAME = {parameter.name: parameter for parameter in PARAMETERS}
+TONES = ("aerial_perspective", "contrast", "brightness", "flat_detail")
+STEPS = {"azimuth": 15.0, "contrast": 0.1}   # the arrows' step; the others step by DEFAULT_STEP
+DEFAULT_STEP = 0.05
+# QGIS 3.34 moved the layer filters to Qgis; QGIS 4 drops the old names
+FILTERS = Qgis.LayerFilter if hasattr(Qgis, "LayerFilter") else QgsMapLayerProxyModel.Filter
+
+
+def _spin_box(parameter):
+    """A number of the table that always has a value: its range, its steps, the value it shows left empty."""
+    box = QgsDoubleSpinBox()
+    box.setDecimals(parameter.decimals)
+    box.setRange(parameter.minimum, parameter.maximum)
+    box.setSingleStep(STEPS.get(parameter.name, DEFAULT_STEP))
+    box.setValue(parameter.shown)
+    box.setClearValue(parameter.shown)   # the clear button sets the table's value for "empty"
+    box.setShowClearButton(True)
+    return box
+
+
+def _optional_number():
+    """A number of the table that may be left empty, then chosen by the core."""
+    field = QLineEdit()
+    field.setPlaceholderText("automatic")
+    field.setClearButtonEnabled(True)
+    return field
+
+
+def _read_number(text, name):
+    """The number typed into a field (this locale's decimal sign or a point), None for an empty field."""
+    text = text.strip()
+    if not text:
+        return None
+    number, ok = QLocale().toDouble(text)
+    if ok:
+        return number
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{BY_NAME[name].label}: {text!r} is not a number; leave it empty for automatic.") from None
+
+
+def _labelled(form, name, widget):
+    parameter = BY_NAME[name]
+    label = QLabel(parameter.label)
+    label.setWordWrap(True)
+    for part in (label, widget):
+        part.setToolTip(parameter.help)
+    form.addRow(label, widget)
+    return widget
+
+
+class LiveViewPanel(QWidget):
+    changed = pyqtSignal()
+
+    def __init__(self, model_names, parent=None):
+        super().__init__(parent)
+        layout = QVBoxLayout(self)
+        source = QFormLayout()
+        layout.addLayout(source)
+        self.dem = _labelled(source, "input", QgsMapLayerComboBox())
+        self.dem.setFilters(FILTERS.RasterLayer)
+        self.model = _labelled(source, "model", QComboBox())
+        self.model.addItems(list(model_names))
+
+        light = self._group(layout, "Light and terrain")
+        self.azimuth = _labelled(light, "azimuth", _spin_box(BY_NAME["azimuth"]))
+        self.k_fields = {name: _labelled(light, name, _optional_number()) for name in ("k_min", "k_max")}
+        tone = self._group(layout, "Tone")
+        self.tones = {name: _labelled(tone, name, _spin_box(BY_NAME[name])) for name in TONES}
+        water = self._group(layout, "Water")
+        self.water = _labelled(water, "water", QgsMapLayerComboBox())
+        self.water.setFilters(FILTERS.PolygonLayer)
+        self.water.setAllowEmptyLayer(True)
+        self.water.setCurrentIndex(0)   # none: water shades as the terrain does
+
+        buttons = QHBoxLayout()
+        self.save = QPushButton("Save as GeoTIFF…")
+        self.save.setToolTip("Shades the view's extent on the view's cells, with these settings, into a GeoTIFF.")
+        self.open_algorithm = QPushButton("Open in the algorithm…")
+        self.open_algorithm.setToolTip("Opens the Neural hillshade algorithm with the view's extent, cells and "
+                                       "settings, to shade a larger area or the whole layer.")
+        buttons.addWidget(self.save)
+        buttons.addWidget(self.open_algorithm)
+        layout.addLayout(buttons)
+        self.status = QLabel("Open an elevation layer: the view shades what the map shows.")
+        self.status.setWordWrap(True)
+        layout.addWidget(self.status)
+        layout.addStretch(1)
+
+        for box in (self.azimuth, *self.tones.values()):
+            box.valueChanged.connect(self.changed)
+        for field in self.k_fields.values():
+            field.textChanged.connect(self.changed)
+        for combo in (self.model, self.water):
+            combo.currentIndexChanged.connect(self.changed)
+
+    @staticmethod
+    def _group(layout, title):
+        group = QGroupBox(title)
+        form = QFormLayout(group)
+        form.setRowWrapPolicy(QFormLayout.RowWrapPolicy.WrapLongRows)
+        layout.addWidget(group)
+        return form
+
+    def values(self):
+        """The light, terrain range and tone controls as ShadeOptions' fields; ValueError names a field that
+        holds no number."""
+        values = {"azimuth": self.azimuth.value()}
+        values.update({name: _read_number(field.text(), name) for name, field in self.k_fields.items()})
+        values.update({name: box.value() for name, box in self.tones.items()})
+        return values
+
+    def model_name(self):
+        return self.model.currentText()

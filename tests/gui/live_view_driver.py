@@ -1,0 +1,243 @@
+"""Drives the dock "Neural hillshade view" in a real desktop QGIS: started by run_live_view.py as
+`qgis --code tests/gui/live_view_driver.py`, with NEURAL_HILLSHADE_LIVE holding its settings as JSON:
+{"dem": DEM, "out": FOLDER, "gui": this folder, "mode": "test" | "bench", "views": N}.
+
+"test": the DEM is loaded (tinted), the dock opened with its own button; the first view, a pan, a zoom
+and a control change are each waited for and described (the layer's place, blend mode, renderer,
+extent and cells beside the canvas's); the view's file is copied at each step, the algorithm is run
+with the view's parameters (algorithm.tif), the view is saved (saved.tif), "Open in the algorithm"
+is read back, a bad value's message and a view cancelled by a newer one are watched; screenshots.
+"test" ends with the README's pictures (live_view.png, live_view_changed.png).
+"bench": on a 1000 x 700-pixel canvas, at the DEM's cells, 2.5x and 5x, N pans each: the seconds from
+setting the canvas's extent to the end of the canvas's render after the view was drawn.
+FOLDER/report.json tells what was seen ("error": the traceback of a failure)."""
+import json
+import os
+import shutil
+import statistics
+import sys
+import time
+
+import processing
+from qgis.core import QgsPointXY, QgsProject, QgsRectangle, QgsTask
+from qgis.PyQt.QtGui import QPainter
+from qgis.PyQt.QtCore import QTimer
+from qgis.utils import iface, plugins
+
+SETTINGS = json.loads(os.environ["NEURAL_HILLSHADE_LIVE"])
+sys.path.insert(0, SETTINGS["gui"])   # QGIS runs this file's text: no __file__ to find its neighbours by
+import qgis_script  # noqa: E402
+from qgis_script import tint, wait_for  # noqa: E402
+
+OUT = SETTINGS["out"]
+BENCH_CANVAS = (1000, 700)
+BENCH_ZOOMS = (1.0, 2.5, 5.0)
+report = {}
+
+
+def live_view():
+    return plugins["neural_hillshade"].live_view
+
+
+class Watch:
+    """When the view last drew, and when the canvas next finished a render begun after that."""
+
+    def __init__(self, view, canvas):
+        self.drawn_paths, self.drawn_at, self.started_at, self.rendered_at = [], None, None, None
+        view.drawn.connect(self.drawn)
+        canvas.renderStarting.connect(self.starting)
+        canvas.mapCanvasRefreshed.connect(self.refreshed)
+
+    def drawn(self, path):
+        self.drawn_paths.append(path)
+        self.drawn_at, self.started_at, self.rendered_at = time.perf_counter(), None, None
+
+    def starting(self):
+        if self.drawn_at is not None and self.started_at is None:
+            self.started_at = time.perf_counter()
+
+    def refreshed(self):
+        if self.started_at is not None and self.rendered_at is None:
+            self.rendered_at = time.perf_counter()
+
+    def expect(self):
+        self.drawn_at, self.started_at, self.rendered_at = None, None, None
+
+    def until_rendered(self, what, seconds=120):
+        yield from wait_for(lambda: self.rendered_at is not None, seconds, what)
+
+
+def bounds(rectangle):
+    return [rectangle.xMinimum(), rectangle.yMinimum(), rectangle.xMaximum(), rectangle.yMaximum()]
+
+
+def describe(view, dem, canvas, name):
+    """The view layer beside the DEM and the canvas, and a copy of its file (FOLDER/name.tif)."""
+    layer, order = view.layer, QgsProject.instance().layerTreeRoot().layerOrder()
+    entry = view.views[-1]
+    copy = shutil.copy(layer.source(), os.path.join(OUT, name + ".tif"))
+    settings = canvas.mapSettings()
+    return {"file": copy, "layers": [item.name() for item in order], "above_dem": order.index(layer) < order.index(dem),
+            "multiply": layer.blendMode() == QPainter.CompositionMode.CompositionMode_Multiply,
+            "renderer": layer.renderer().type(), "band": layer.renderer().usesBands(),
+            "layer_extent": bounds(layer.extent()), "cells": [layer.width(), layer.height()],
+            "cell_size": entry["cell_size"], "extent": list(entry["extent"]),
+            "canvas_extent": bounds(settings.visibleExtent()), "canvas_pixels": [canvas.width(), canvas.height()],
+            "map_units_per_pixel": canvas.mapUnitsPerPixel(), "dem_extent": bounds(dem.extent()),
+            "status": view.panel.status.text()}
+
+
+def watch_a_view_cancelled(view, watch):
+    """A view, then a newer one once the first is shading: the first must be cancelled and never drawn."""
+    yield from wait_for(lambda: view.running is None, 120, "the view to be idle")
+    watch.expect()
+    view.refresh()
+    older = view.views[-1]
+    yield from wait_for(lambda: view.running is None or view.running.status() == QgsTask.TaskStatus.Running, 30,
+                        "the older view to start")
+    view.refresh()
+    yield from watch.until_rendered("the newer view")
+    newer = view.views[-1]
+    report["cancel"] = {"older": older, "newer": newer, "drawn": list(watch.drawn_paths),
+                        "older_file_left": os.path.exists(older["path"])}
+
+
+def pictures(view, dem, canvas, watch):
+    """The README's: the dock beside the map filled with the DEM, then aerial perspective at 1."""
+    view.panel.tones["contrast"].clear()
+    yield from wait_for(lambda: view.running is None, 120, "the view to be idle")
+    centre, height = dem.extent().center(), dem.extent().height() * 0.95
+    width = height * canvas.width() / canvas.height()
+    watch.expect()
+    canvas.setExtent(QgsRectangle(centre.x() - width / 2, centre.y() - height / 2, centre.x() + width / 2,
+                                  centre.y() + height / 2))
+    canvas.refresh()
+    yield from watch.until_rendered("the view for the picture")
+    yield 0.5
+    qgis_script.save(iface.mainWindow(), OUT, "live_view.png", report)
+    watch.expect()
+    view.panel.tones["aerial_perspective"].setValue(1.0)
+    yield from watch.until_rendered("the view with aerial perspective")
+    yield 0.5
+    qgis_script.save(iface.mainWindow(), OUT, "live_view_changed.png", report)
+
+
+def test_scenario():
+    window, canvas = iface.mainWindow(), iface.mapCanvas()
+    window.resize(1400, 900)
+    window.move(0, 0)
+    dem = iface.addRasterLayer(SETTINGS["dem"], "DEM")
+    tint(dem)
+    canvas.setExtent(dem.extent())
+    canvas.refresh()
+    view = live_view()
+    watch = Watch(view, canvas)
+    report["toolbar"] = [action.text() for action in iface.pluginToolBar().actions()]
+    view.toggleViewAction().trigger()
+    report["dock"] = {"visible": view.isVisible(), "title": view.windowTitle()}
+    yield from watch.until_rendered("the first view")
+    report["first"] = describe(view, dem, canvas, "first")
+
+    centre = canvas.extent().center()
+    watch.expect()
+    canvas.setCenter(QgsPointXY(centre.x() + canvas.extent().width() / 4, centre.y() - canvas.extent().height() / 5))
+    canvas.refresh()
+    yield from watch.until_rendered("the view after a pan")
+    report["pan"] = describe(view, dem, canvas, "pan")
+
+    watch.expect()
+    canvas.zoomByFactor(0.5)   # in: the view's cells follow the canvas's, down to the DEM's own
+    canvas.refresh()
+    yield from watch.until_rendered("the view after a zoom")
+    report["zoom"] = describe(view, dem, canvas, "zoom")
+
+    watch.expect()
+    view.panel.tones["contrast"].setValue(2.0)
+    yield from watch.until_rendered("the view after the contrast changed")
+    report["contrast"] = describe(view, dem, canvas, "contrast")
+
+    parameters = view.algorithm_parameters()
+    report["parameters"] = {name: value for name, value in parameters.items() if name != "INPUT"}
+    algorithm = processing.run("neuralhillshade:shade", dict(parameters, OUTPUT=os.path.join(OUT, "algorithm.tif")))
+    report["algorithm"] = algorithm["OUTPUT"]
+    report["saved_file"] = os.path.join(OUT, "saved.tif")
+    view.save_as(report["saved_file"])
+    yield from wait_for(lambda: view.saving is None, 120, "the view to be saved")
+    report["saved"] = [item.text() for item in iface.messageBar().items()]
+    iface.messageBar().clearWidgets()
+
+    view.open_in_algorithm()
+    yield 1.0
+    shown = view.dialog.createProcessingParameters()
+    report["dialog"] = {name: value for name, value in shown.items() if name in parameters and name != "INPUT"}
+    report["dialog_input"] = shown.get("INPUT") in (dem.id(), dem.source())
+    view.dialog.close()
+
+    view.panel.k_fields["k_min"].setText("2")
+    yield from wait_for(lambda: view.views[-1]["outcome"] not in ("shading",) and view.running is None, 60,
+                        "the view with K min 2 to end")
+    report["bad_value"] = {"outcome": view.views[-1]["outcome"], "status": view.panel.status.text()}
+    view.panel.k_fields["k_min"].setText("")
+    yield from wait_for(lambda: view.running is None and view.views[-1]["outcome"] != "shading", 60, "idle")
+
+    yield from watch_a_view_cancelled(view, watch)
+    yield from pictures(view, dem, canvas, watch)
+    report["views"] = view.views
+    report["session_folder"] = view.folder
+    report["files_in_session_folder"] = sorted(os.listdir(view.folder))
+
+
+def bench_scenario():
+    """N pans at each zoom on a 1000 x 700 canvas; the first view of each zoom is reported apart."""
+    window, canvas = iface.mainWindow(), iface.mapCanvas()
+    window.resize(1700, 1000)
+    canvas.setFixedSize(*BENCH_CANVAS)
+    dem = iface.addRasterLayer(SETTINGS["dem"], "DEM")
+    tint(dem)
+    view = live_view()
+    watch = Watch(view, canvas)
+    extent = dem.extent()
+    canvas.setExtent(extent)
+    view.toggleViewAction().trigger()
+    yield from watch.until_rendered("the first view")
+    cell = dem.rasterUnitsPerPixelX()
+    report["canvas"] = [canvas.width(), canvas.height()]
+    report["zooms"] = []
+    for zoom in BENCH_ZOOMS:
+        width, height = BENCH_CANVAS[0] * cell * zoom, BENCH_CANVAS[1] * cell * zoom
+        rows = {"zoom": zoom, "total": [], "shaded": []}
+        for number in range(SETTINGS["views"] + 1):
+            # pans along a diagonal of the DEM, each to ground the last view did not show
+            fraction = (number % 6 + 0.5) / 6
+            x = extent.xMinimum() + width / 2 + fraction * max(0.0, extent.width() - width)
+            y = extent.yMaximum() - height / 2 - ((number * 5 % 6) + 0.5) / 6 * max(0.0, extent.height() - height)
+            yield from wait_for(lambda: view.running is None and not canvas.isDrawing(), 120, "quiet")
+            yield 0.3   # past the quiet time of the last change: this pan shades at once
+            watch.expect()
+            started = time.perf_counter()
+            canvas.setExtent(QgsRectangle(x - width / 2, y - height / 2, x + width / 2, y + height / 2))
+            canvas.refresh()
+            yield from watch.until_rendered(f"a view at zoom {zoom}")
+            entry = view.views[-1]
+            seconds = [watch.rendered_at - started, watch.drawn_at - started]
+            if number == 0:
+                rows["first"] = seconds
+                continue
+            rows["total"].append(seconds[0])
+            rows["shaded"].append(seconds[1])
+            rows["cells"] = [view.layer.width(), view.layer.height()]
+            rows["cell_size"] = entry["cell_size"]
+        rows["median"] = statistics.median(rows["total"])
+        rows["median_shaded"] = statistics.median(rows["shaded"])
+        report["zooms"].append(rows)
+    report["mupp"] = canvas.mapUnitsPerPixel()
+
+
+def scenario():
+    assert "neural_hillshade" in plugins, f"QGIS did not start the plugin (started: {sorted(plugins)})"
+    yield 0.5
+    yield from (bench_scenario() if SETTINGS["mode"] == "bench" else test_scenario())
+    report["load"] = os.getloadavg()
+
+
+QTimer.singleShot(500, lambda: qgis_script.run_scenario(scenario(), report, OUT))
