@@ -73,6 +73,7 @@ class LiveView(QgsDockWidget):
         self.panel.open_algorithm.clicked.connect(self.open_in_algorithm)
         self.visibilityChanged.connect(self.schedule)
         QgsProject.instance().layerWillBeRemoved.connect(self.layer_removed)
+        QgsApplication.instance().aboutToQuit.connect(self.remove_files)   # QGIS may quit without unloading
 
     def schedule(self):
         """A change: shade at once, unless it comes within a burst of changes; then once the burst ends."""
@@ -142,6 +143,7 @@ class LiveView(QgsDockWidget):
         stale = self.pending or dem is None or dem.source() != task.shading.dem
         entry["outcome"] = "cancelled" if stale and task.outcome == "shaded" else task.outcome
         entry["ended"] = task.outcome   # what the task itself saw: "cancelled" when the core stopped
+        entry["seconds"] = task.result.seconds if task.result else None   # shade_dem's own time
         if entry["outcome"] == "shaded":
             self.draw(task, dem)
         else:
@@ -246,6 +248,9 @@ class LiveView(QgsDockWidget):
         elif task.outcome == "failed":
             bar.pushWarning(TITLE, f"The view was not saved: {task.error}")
 
+    def remove_files(self):
+        shutil.rmtree(self.folder, ignore_errors=True)
+
     def close_session(self):
         """Unload: stop shading, take the view layer away and remove the session's files."""
         self.timer.stop()
@@ -257,6 +262,7 @@ class LiveView(QgsDockWidget):
                 task.cancel()
         if self.layer is not None:
             QgsProject.instance().removeMapLayer(self.layer.id())
-        shutil.rmtree(self.folder, ignore_errors=True)
+        QgsApplication.instance().aboutToQuit.disconnect(self.remove_files)
+        self.remove_files()
         self.iface.removeDockWidget(self)
         self.deleteLater()

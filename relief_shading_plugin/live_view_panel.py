@@ -83,7 +83,10 @@ class LiveViewPanel(QWidget):
         water = self._group(layout, "Water")
         self.water = _labelled(water, "water", QgsMapLayerComboBox())
         self.water.setFilters(FILTERS.PolygonLayer)
-        self.water.setAllowEmptyLayer(True)
+        try:
+            self.water.setAllowEmptyLayer(True, "none")   # QGIS 3.30 names the empty entry
+        except TypeError:
+            self.water.setAllowEmptyLayer(True)
         self.water.setCurrentIndex(0)   # none: water shades as the terrain does
 
         buttons = QHBoxLayout()

@@ -191,7 +191,8 @@ def bench_scenario():
     """N pans at each zoom on a 1000 x 700 canvas; the first view of each zoom is reported apart."""
     window, canvas = iface.mainWindow(), iface.mapCanvas()
     window.resize(1700, 1000)
-    canvas.setFixedSize(*BENCH_CANVAS)
+    frame = 2 * canvas.frameWidth()   # the map is drawn inside the canvas's frame
+    canvas.setFixedSize(BENCH_CANVAS[0] + frame, BENCH_CANVAS[1] + frame)
     dem = iface.addRasterLayer(SETTINGS["dem"], "DEM")
     tint(dem)
     view = live_view()
@@ -201,11 +202,13 @@ def bench_scenario():
     view.toggleViewAction().trigger()
     yield from watch.until_rendered("the first view")
     cell = dem.rasterUnitsPerPixelX()
-    report["canvas"] = [canvas.width(), canvas.height()]
+    drawn = canvas.mapSettings().outputSize()
+    report["canvas"] = [drawn.width(), drawn.height()]
+    assert tuple(report["canvas"]) == BENCH_CANVAS, f"the map is drawn on {report['canvas']} pixels"
     report["zooms"] = []
     for zoom in BENCH_ZOOMS:
         width, height = BENCH_CANVAS[0] * cell * zoom, BENCH_CANVAS[1] * cell * zoom
-        rows = {"zoom": zoom, "total": [], "shaded": []}
+        rows = {"zoom": zoom, "total": [], "shaded": [], "core": []}
         for number in range(SETTINGS["views"] + 1):
             # pans along a diagonal of the DEM, each to ground the last view did not show
             fraction = (number % 6 + 0.5) / 6
@@ -225,10 +228,12 @@ def bench_scenario():
                 continue
             rows["total"].append(seconds[0])
             rows["shaded"].append(seconds[1])
+            rows["core"].append(entry["seconds"])
             rows["cells"] = [view.layer.width(), view.layer.height()]
             rows["cell_size"] = entry["cell_size"]
         rows["median"] = statistics.median(rows["total"])
         rows["median_shaded"] = statistics.median(rows["shaded"])
+        rows["median_core"] = statistics.median(rows["core"])
         report["zooms"].append(rows)
     report["mupp"] = canvas.mapUnitsPerPixel()
 

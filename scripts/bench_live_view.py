@@ -1,0 +1,46 @@
+"""The live view's bench rows: in a real desktop QGIS under Xvfb, a 1000 x 700-pixel canvas of the
+5000 x 5000 bench DEM (bench.py's, 20 m cells) panned N times at each zoom (the DEM's cells, 2.5x and
+5x): the seconds from setting the canvas's extent to the end of the canvas's render after the view
+was drawn (median of N; the first view of each zoom apart), and of that, until the view was drawn.
+
+    python scripts/bench_live_view.py [--views 10] [--size 5000]
+
+Needs dist/neural_hillshade.zip (make package); writes out/bench/live_view/report.json.
+"""
+import argparse
+import os
+import sys
+
+from bench import OUT, bench_dem
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests", "gui"))
+from run_live_view import run_live_view  # noqa: E402
+
+
+def rows(report):
+    canvas = "x".join(str(side) for side in report["canvas"])
+    for zoom in report["zooms"]:
+        cells = " x ".join(str(side) for side in zoom["cells"])
+        yield (f"live view {canvas} px, zoom {zoom['zoom']:g}x ({cells} cells of {zoom['cell_size']:.4g} m): "
+               f"{zoom['median']:.2f} s to the drawn map, {zoom['median_shaded']:.2f} s to the view's layer, "
+               f"{zoom['median_core']:.2f} s of shade_dem "
+               f"(median of {len(zoom['total'])}; first view {zoom['first'][0]:.2f} s)")
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--views", type=int, default=10)
+    parser.add_argument("--size", type=int, default=5000)
+    options = parser.parse_args()
+    os.makedirs(OUT, exist_ok=True)
+    done, report = run_live_view(os.path.join(OUT, "live_view"), bench_dem(options.size), bench=True,
+                                 views=options.views, timeout=1200)
+    if report is None or "error" in report:
+        raise SystemExit(report["error"] if report else done.stdout + done.stderr)
+    for row in rows(report):
+        print(row)
+    print(f"load average at the end: {' '.join(f'{load:.2f}' for load in report['load'])}")
+
+
+if __name__ == "__main__":
+    main()
