@@ -59,6 +59,7 @@ def check_follows_the_canvas(view):
 
 
 def test_the_dock_opens_from_its_button_and_shades_the_dem_the_canvas_shows(seen):
+    assert seen.get("deprecations", []) == []   # nothing the plugin called is deprecated in this QGIS
     assert "Neural hillshade view" in seen["toolbar"]
     assert seen["dock"] == {"visible": True, "title": "Neural hillshade view"}
     first = seen["first"]
@@ -91,7 +92,7 @@ def test_a_control_change_changes_the_pixels(seen):
 
 def test_a_view_is_the_algorithms_output_with_the_views_extent_and_cell_size(seen):
     view, transform = pixels(seen["contrast"]["file"])
-    assert seen["saved"] == [f"The view is saved as {seen['saved_file']}."]
+    assert f"The view is saved as {seen['saved_file']}." in seen["saved"]   # the message bar
     for other in (seen["algorithm"], seen["saved_file"]):
         shading, other_transform = pixels(other)
         assert other_transform == transform

@@ -17,6 +17,7 @@ import shutil
 import statistics
 import sys
 import time
+import warnings
 
 import processing
 from qgis.core import QgsPointXY, QgsProject, QgsRectangle, QgsTask
@@ -30,9 +31,20 @@ import qgis_script  # noqa: E402
 from qgis_script import tint, wait_for  # noqa: E402
 
 OUT = SETTINGS["out"]
+PLUGIN_FOLDER = os.sep + os.path.join("plugins", "neural_hillshade") + os.sep
 BENCH_CANVAS = (1000, 700)
 BENCH_ZOOMS = (1.0, 2.5, 5.0)
 report = {}
+
+
+def note_deprecation(message, category, filename, lineno, file=None, line=None):
+    """A deprecated QGIS or Qt call of the plugin's (QGIS 3.40 and later warn at each)."""
+    if PLUGIN_FOLDER in filename:
+        report.setdefault("deprecations", []).append(f"{filename}:{lineno}: {category.__name__}: {message}")
+
+
+warnings.simplefilter("always", DeprecationWarning)
+warnings.showwarning = note_deprecation
 
 
 def live_view():
