@@ -4,9 +4,10 @@ import traceback
 from dataclasses import dataclass
 from typing import Optional
 
-from qgis.core import Qgis, QgsMessageLog, QgsTask
+from qgis.core import Qgis, QgsMessageLog, QgsProcessingFeedback, QgsTask
 
-from .core import Cancelled, Report, ShadeOptions, ShadingError, shade_dem
+from .core import Cancelled, ShadeOptions, ShadingError, shade_dem
+from .shade_algorithm import FeedbackReport
 
 TITLE = "Neural Hillshade"
 
@@ -20,21 +21,18 @@ class Shading:
     options: ShadeOptions
 
 
-class TaskReport(Report):
-    """The core's report of a task: cancelled when the task is, warnings kept for the status line."""
+class TaskReport(FeedbackReport):
+    """The core's report of a task, through a feedback that the task cancels (ShadingTask.cancel);
+    warnings are also kept for the status line."""
 
     def __init__(self, task):
-        self.task = task
+        super().__init__(QgsProcessingFeedback())
+        self.feedback.progressChanged.connect(task.setProgress)
         self.warnings = []
 
     def warning(self, message):
+        super().warning(message)
         self.warnings.append(message)
-
-    def progress(self, fraction):
-        self.task.setProgress(100.0 * fraction)
-
-    def cancelled(self):
-        return self.task.isCanceled()
 
 
 class ShadingTask(QgsTask):
@@ -62,6 +60,10 @@ class ShadingTask(QgsTask):
             QgsMessageLog.logMessage(traceback.format_exc(), TITLE, Qgis.MessageLevel.Critical)
             self.outcome, self.error = "failed", f"The shading failed: {error} (the log, tab {TITLE}, has details)."
         return self.outcome == "shaded"
+
+    def cancel(self):
+        self.report.feedback.cancel()   # the core asks the feedback
+        super().cancel()
 
     def finished(self, result):
         if self.outcome is None:   # cancelled before it started
