@@ -41,10 +41,10 @@ def clipped(canvas, dem):
     return [max(canvas[0], dem[0]), max(canvas[1], dem[1]), min(canvas[2], dem[2]), min(canvas[3], dem[3])]
 
 
-def check_follows_the_canvas(view):
+def check_follows_the_canvas(view, layers=LAYERS):
     """The view is the canvas's extent clipped to the DEM, on the canvas's cells or the DEM's, and its
     layer covers those cells of the shading grid."""
-    assert view["layers"] == LAYERS and view["above_dem"] and view["multiply"]
+    assert view["layers"] == layers and view["above_dem"] and view["multiply"]
     assert view["renderer"] == "singlebandgray" and view["band"] == [1]
     assert view["extent"] == pytest.approx(clipped(view["canvas_extent"], view["dem_extent"]))
     assert view["cell_size"] == pytest.approx(max(view["map_units_per_pixel"], DEM_CELL))
@@ -142,3 +142,22 @@ def test_the_pictures_show_the_shaded_map_beside_the_dock(seen):
     assert plain.shape == changed.shape == (900, 1400, 3)
     middle = (slice(250, 650), slice(400, 900))   # the map, left of the dock
     assert plain[middle].std() > 20 and np.abs(changed[middle] - plain[middle]).mean() > 1
+
+
+def test_a_lake_chosen_as_water_shades_as_one_even_tone(seen):
+    water = seen["water"]
+    check_follows_the_canvas(water, ["Neural hillshade view", "Lake", "DEM"])   # QGIS put the lake above the DEM
+    assert water["carried"]   # Open in the algorithm takes the same layer as WATER
+    shading, (x0, cell, _, y0, _, _) = pixels(water["file"])
+    x_min, y_min, x_max, y_max = water["lake"]
+    inside = shading[int((y0 - y_max) / cell) + 3:int((y0 - y_min) / cell) - 3,
+                     int((x_min - x0) / cell) + 3:int((x_max - x0) / cell) - 3]
+    assert inside.size > 80 * 80 and np.ptp(inside) <= 1   # the lake: one tone, no ripples of the DEM
+    without, _ = pixels(seen["contrast"]["file"])
+    assert without[int((y0 - y_max) / cell) + 3:int((y0 - y_min) / cell) - 3,
+                   int((x_min - x0) / cell) + 3:int((x_max - x0) / cell) - 3].std() > 10   # mountains there before
+
+
+def test_unloading_takes_the_dock_its_layer_and_its_files_away(seen):
+    assert seen["unloaded"] == {"layer_left": False, "folder_left": False,
+                                "toolbar": [name for name in seen["toolbar"] if name != "Neural hillshade view"]}

@@ -6,7 +6,8 @@
 and a control change are each waited for and described (the layer's place, blend mode, renderer,
 extent and cells beside the canvas's); the view's file is copied at each step, the algorithm is run
 with the view's parameters (algorithm.tif), the view is saved (saved.tif), "Open in the algorithm"
-is read back, a bad value's message and a view cancelled by a newer one are watched; screenshots.
+is read back, a bad value's message, a view cancelled by a newer one and a lake chosen as water are
+watched; the plugin is unloaded at the end.
 "test" ends with the README's pictures (live_view.png, live_view_changed.png).
 "bench": on a 1000 x 700-pixel canvas, at the DEM's cells, 2.5x and 5x, N pans each: the seconds from
 setting the canvas's extent to the end of the canvas's render after the view was drawn.
@@ -134,6 +135,44 @@ def pictures(view, dem, canvas, watch):
     qgis_script.save(iface.mainWindow(), OUT, "live_view_changed.png", report)
 
 
+def lake(extent):
+    """A square lake of 3 km in the middle of `extent`, a GeoJSON file in the DEM's CRS (UTM 11N)."""
+    x, y = (extent[0] + extent[2]) / 2, (extent[1] + extent[3]) / 2
+    ring = [[x - 1500, y - 1500], [x + 1500, y - 1500], [x + 1500, y + 1500], [x - 1500, y + 1500], [x - 1500, y - 1500]]
+    path = os.path.join(OUT, "lake.geojson")
+    with open(path, "w") as file:
+        json.dump({"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": "EPSG:32611"}},
+                   "features": [{"type": "Feature", "properties": {},
+                                 "geometry": {"type": "Polygon", "coordinates": [ring]}}]}, file)
+    return path, [x - 1500, y - 1500, x + 1500, y + 1500]
+
+
+def watch_water(view, dem, canvas, watch):
+    """A lake chosen as water: the view is shaded again with it, and Open in the algorithm carries it."""
+    path, bounds = lake(view.views[-1]["extent"])
+    water = iface.addVectorLayer(path, "Lake", "ogr")
+    watch.expect()
+    view.panel.water.setLayer(water)
+    yield from watch.until_rendered("the view with the lake")
+    report["water"] = dict(describe(view, dem, canvas, "water"), lake=bounds,
+                           carried=view.algorithm_parameters().get("WATER") == water.id())
+    watch.expect()
+    view.panel.water.setLayer(None)
+    yield from watch.until_rendered("the view without the lake")
+    QgsProject.instance().removeMapLayer(water.id())
+
+
+def unload():
+    """The plugin unloaded: its dock, button, layer and files go."""
+    import qgis.utils
+    view = live_view()
+    folder, layer = view.folder, view.layer.id()
+    qgis.utils.unloadPlugin("neural_hillshade")
+    report["unloaded"] = {"layer_left": QgsProject.instance().mapLayer(layer) is not None,
+                          "folder_left": os.path.exists(folder),
+                          "toolbar": [action.text() for action in iface.pluginToolBar().actions()]}
+
+
 def test_scenario():
     window, canvas = iface.mainWindow(), iface.mapCanvas()
     window.resize(1400, 900)
@@ -193,10 +232,11 @@ def test_scenario():
     yield from wait_for(lambda: view.running is None and view.views[-1]["outcome"] != "shading", 60, "idle")
 
     yield from watch_a_view_cancelled(view, watch)
+    yield from watch_water(view, dem, canvas, watch)
     yield from pictures(view, dem, canvas, watch)
     report["views"] = view.views
-    report["session_folder"] = view.folder
     report["files_in_session_folder"] = sorted(os.listdir(view.folder))
+    unload()
 
 
 def bench_scenario():
