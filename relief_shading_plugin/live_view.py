@@ -23,6 +23,7 @@ from .shade_algorithm import grey_shading, style_as_shading
 LAYER_NAME = "Neural hillshade view"
 ALGORITHM = f"{NeuralHillshadeProvider.ID}:shade"
 QUIET_MS = 150   # changes closer together than this (a wheel zoom, typing) make one view, after the last
+KEPT_VIEWS = 100   # the views whose story is kept (the tests read it)
 CARRIED = ("cell_size", "azimuth", "k_min", "k_max", *TONES)   # the values "Open in the algorithm" carries over
 
 
@@ -59,7 +60,8 @@ class LiveView(QgsDockWidget):
         self.setWidget(self.panel)
         self.folder = tempfile.mkdtemp(prefix="neural_hillshade_view_")
         self.cache = ShadingCache(cache_folder())
-        self.layer, self.layer_dem, self.running, self.saving, self.dialog = None, None, None, None, None
+        self.layer, self.layer_dem, self.running, self.dialog = None, None, None, None
+        self.saves = []   # the saves under way (QGIS needs them kept)
         self.pending, self.burst, self.count = False, False, 0
         self.views = []   # what became of each view: its number, extent, cells, file and outcome
         self.timer = QTimer(self)
@@ -110,6 +112,7 @@ class LiveView(QgsDockWidget):
         self.count += 1
         self.views.append({"number": self.count, "extent": view.extent, "cell_size": view.cell_size, "path": path,
                            "outcome": "shading"})
+        del self.views[:-KEPT_VIEWS]
         self.running = ShadingTask(f"{LAYER_NAME} {self.count}", shading, self.cache, self.view_done)
         self.running.number = self.count
         self.panel.status.setText("Shading the view…")
@@ -237,11 +240,11 @@ class LiveView(QgsDockWidget):
             self.panel.status.setText(str(problem))
             return
         # no cache: the save may run beside a view, and the session's cache serves one shading at a time
-        self.saving = ShadingTask(f"Saving the {LAYER_NAME.lower()}", shading, None, self.saved)
-        QgsApplication.taskManager().addTask(self.saving)
+        self.saves.append(ShadingTask(f"Saving the {LAYER_NAME.lower()}", shading, None, self.saved))
+        QgsApplication.taskManager().addTask(self.saves[-1])
 
     def saved(self, task):
-        self.saving = None
+        self.saves.remove(task)
         bar = self.iface.messageBar()
         if task.outcome == "shaded":
             bar.pushSuccess(TITLE, f"The view is saved as {task.result.path}.")
@@ -256,10 +259,9 @@ class LiveView(QgsDockWidget):
         self.timer.stop()
         self.canvas.extentsChanged.disconnect(self.schedule)
         QgsProject.instance().layerWillBeRemoved.disconnect(self.layer_removed)
-        for task in (self.running, self.saving):
-            if task is not None:
-                task.on_done = lambda task: None
-                task.cancel()
+        for task in [task for task in (self.running, *self.saves) if task is not None]:
+            task.on_done = lambda task: None
+            task.cancel()
         if self.layer is not None:
             QgsProject.instance().removeMapLayer(self.layer.id())
         QgsApplication.instance().aboutToQuit.disconnect(self.remove_files)

@@ -213,7 +213,7 @@ def test_scenario():
     report["algorithm"] = algorithm["OUTPUT"]
     report["saved_file"] = os.path.join(OUT, "saved.tif")
     view.save_as(report["saved_file"])
-    yield from wait_for(lambda: view.saving is None, 120, "the view to be saved")
+    yield from wait_for(lambda: not view.saves, 120, "the view to be saved")
     report["saved"] = [item.text() for item in iface.messageBar().items()]
     iface.messageBar().clearWidgets()
 
