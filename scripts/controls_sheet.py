@@ -85,10 +85,16 @@ def preview(out, folder):
     x0, cell, _, y0, _, _ = gdal.Open(dem).GetGeoTransform()
     col, row, size = 420, 150, 300
     extent = (x0 + col * cell, y0 - (row + size) * cell, x0 + (col + size) * cell, y0 - row * cell)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), gridspec_kw={"width_ratios": [2.3, 1]})
-    show(axes[0], shaded(dem, folder, "whole"), "the whole DEM (red: the preview's EXTENT)")
+    whole, part = shaded(dem, folder, "whole"), shaded(dem, folder, "preview", extent=extent)
+    difference = np.abs(part.astype(int) - whole[row:row + size, col:col + size].astype(int))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), gridspec_kw={"width_ratios": [2.3, 1, 1]})
+    show(axes[0], whole, "the whole DEM (red: the preview's EXTENT)")
     axes[0].add_patch(plt.Rectangle((col - 0.5, row - 0.5), size, size, fill=False, color="red", linewidth=1.5))
-    show(axes[1], shaded(dem, folder, "preview", extent=extent), f"EXTENT: {size} x {size} cells, the same pixels")
+    show(axes[1], part, f"EXTENT: {size} x {size} cells")
+    axes[2].imshow(difference, cmap="magma", vmin=0, vmax=5, interpolation="nearest")
+    axes[2].set_title(f"difference: at most {difference.max()}, on average {difference.mean():.2f} grey levels\n"
+                      "(black 0, white 5)", fontsize=8)
+    axes[2].set_axis_off()
     save(fig, out)
 
 

@@ -42,3 +42,20 @@ def crop_dem(source, path, col, row, width, height):
     gdal.Translate(str(path), source, srcWin=[col, row, width, height])
     return str(path)
 
+
+
+# A preview (EXTENT) shades its cells as the whole run does, to within this many grey levels at most and
+# on average: where the whole run blends two tiles, the preview may have one (README, "A quick preview").
+# Measured on three DEMs: at most 3, on average 0.23; with tiles in other pooling phases, or without the
+# context beyond the extent, up to 21 and 3 on average.
+PREVIEW_MAX_LEVELS, PREVIEW_MEAN_LEVELS = 3, 0.25
+
+
+def assert_as_in_the_whole_run(preview, whole_cells):
+    """A preview's pixels against those cells of the whole run: nodata alike, grey levels within the above."""
+    preview, whole_cells = np.asarray(preview, int), np.asarray(whole_cells, int)
+    assert preview.shape == whole_cells.shape
+    assert np.array_equal(preview == 0, whole_cells == 0), "nodata where the whole run has it"
+    difference = np.abs(preview - whole_cells)
+    assert difference.max() <= PREVIEW_MAX_LEVELS and difference.mean() <= PREVIEW_MEAN_LEVELS, \
+        (difference.max(), difference.mean())

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from osgeo import gdal, ogr, osr
 
+from rasters import assert_as_in_the_whole_run
 from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import GPU_PROVIDERS, model_for_map_scale, shipped_models
 from test_cli import LAMBERT, assert_same_shading, bad, cli, out_dir, piece  # noqa: F401 (fixtures)
@@ -140,7 +141,7 @@ def _extent(geotransform, col, row, width, height, inset=0.0):
     (["--cell-size", "45"], (80, 40, 200, 150), 0.0),   # edges read off the grid: 39.99999999999546 cells down
     (["--aerial-perspective", "0.5", "--contrast", "1.5"], (200, 100, 250, 180), 0.0),
 ], ids=["on-cell-edges", "at-the-corner", "inside-cells", "resampled-turned", "resampled-on-cell-edges", "toned"])
-def test_an_extent_is_those_cells_of_the_whole_shading(piece, tmp_path, options, cells, inset):
+def test_an_extent_shades_those_cells_as_the_whole_shading(piece, tmp_path, options, cells, inset):
     whole = tmp_path / "whole.tif"
     done = cli(*options, piece, whole)
     assert done.returncode == 0, done.stderr
@@ -149,7 +150,9 @@ def test_an_extent_is_those_cells_of_the_whole_shading(piece, tmp_path, options,
     preview.parent.mkdir()
     done = cli(*options, "--extent", *extent, piece, preview)
     assert done.returncode == 0, done.stderr
-    assert_same_shading(preview, _cells(whole, *cells, tmp_path))
+    ours, theirs = gdal.Open(str(preview)), gdal.Open(_cells(whole, *cells, tmp_path))
+    assert ours.GetGeoTransform() == theirs.GetGeoTransform() and ours.GetMetadata() == theirs.GetMetadata()
+    assert_as_in_the_whole_run(ours.ReadAsArray(), theirs.ReadAsArray())
 
 
 def test_the_map_scale_chooses_the_cells_and_the_network(piece, out_dir, tmp_path):

@@ -10,7 +10,7 @@ import pytest
 from osgeo import gdal
 from scipy import ndimage
 
-from rasters import SHARED, dem, read, write_dem
+from rasters import SHARED, assert_as_in_the_whole_run, dem, read, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
 from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers, load_model,
@@ -156,7 +156,7 @@ def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(
 
 
 @pytest.mark.parametrize("azimuth", [None, 200])
-def test_a_preview_extent_shades_exactly_those_cells_of_the_whole_run(helens, tmp_path, azimuth):
+def test_a_preview_extent_shades_those_cells_as_the_whole_run(helens, tmp_path, azimuth):
     """Mount St Helens has holes, so the preview's fill of only its own cells is checked too."""
     whole = shaded(tmp_path, helens, "whole", azimuth=azimuth)
     x0, cell, _, y0, _, _ = gdal.Open(helens).GetGeoTransform()
@@ -166,7 +166,7 @@ def test_a_preview_extent_shades_exactly_those_cells_of_the_whole_run(helens, tm
     shade_dem(helens, path, NETWORK, ShadeOptions(azimuth=azimuth, extent=extent), log)
     preview, dataset = read(path)
     assert dataset.GetGeoTransform() == (x0 + 50 * cell, cell, 0, y0 - 99 * cell, 0, -cell)
-    assert preview.shape == (202, 200) and np.array_equal(preview, whole[99:301, 50:250])
+    assert_as_in_the_whole_run(preview, whole[99:301, 50:250])
     assert any(f"Shading {202 * 200:,} cells (the extent" in message for message in log.infos)
 
 

@@ -15,7 +15,7 @@ from qgis.core import (NULL, Qgis, QgsApplication, QgsFeature, QgsGeometry, QgsP
                        QgsProcessingParameterRasterLayer, QgsProject, QgsVectorLayer)
 
 from qgis_run import ROOT, shade as shade_from_the_shell
-from rasters import dem, read
+from rasters import assert_as_in_the_whole_run, dem, read
 from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.water import memory_vectors
@@ -251,7 +251,7 @@ def test_extent_in_another_crs_shades_those_cells_as_the_whole_run(provider, vol
     run({"INPUT": volcano, "EXTENT": f"{west},{east},{south},{north} [EPSG:4326]", "OUTPUT": output})
     preview, whole = pixels(output), pixels(plain)
     row, col = cell_offset(output, plain)
-    assert np.array_equal(preview, whole[row:row + preview.shape[0], col:col + preview.shape[1]])
+    assert_as_in_the_whole_run(preview, whole[row:row + preview.shape[0], col:col + preview.shape[1]])
     # the cells cover the box as GDAL turns it into the DEM's CRS, to the cell
     x_min, y_min, x_max, y_max = osr.CoordinateTransformation(
         spatial_reference(4326), spatial_reference(wkt=gdal.Open(volcano).GetProjection())).TransformBounds(
@@ -272,7 +272,7 @@ def test_extent_in_the_dems_own_crs_is_x_min_x_max_y_min_y_max(provider, volcano
     output = str(tmp_path / "preview.tif")
     run({"INPUT": volcano, "EXTENT": extent, "OUTPUT": output})
     assert cell_offset(output, plain) == (rows[0], cols[0])
-    assert np.array_equal(pixels(output), pixels(plain)[rows[0]:rows[1], cols[0]:cols[1]])
+    assert_as_in_the_whole_run(pixels(output), pixels(plain)[rows[0]:rows[1], cols[0]:cols[1]])
 
 
 def test_extent_beside_the_dem_is_refused(provider, volcano, tmp_path):  # noqa: F811
@@ -444,7 +444,7 @@ def test_batch_rows_with_controls_on_a_projected_and_a_geographic_dem(provider, 
     top, left = cell_offset(preview, whole)
     part = pixels(preview)
     assert 0.02 < part.size / pixels(whole).size < 0.5
-    assert np.array_equal(part, pixels(whole)[top:top + part.shape[0], left:left + part.shape[1]])
+    assert_as_in_the_whole_run(part, pixels(whole)[top:top + part.shape[0], left:left + part.shape[1]])
     assert gdal.Open(preview).GetSpatialRef().IsSame(gdal.Open(lowland).GetSpatialRef())
 
 

@@ -4,12 +4,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from relief_shading_plugin.core import ShadeOptions, ShadingError, TileGeometry, normalise_elevation, reflect
-from relief_shading_plugin.core.lattice import (SAMPLING_MARGIN, choose_tiles, computed_cells, lattice_polygon,
-                                                tiles_for_window)
+from relief_shading_plugin.core.lattice import (EXTENT_CONTEXT, SAMPLING_MARGIN, choose_tiles, computed_cells,
+                                                lattice_polygon, pooling_blend, tiles_for_window)
 from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.normalise import check_k_range
 from relief_shading_plugin.core.rotation import Rotation
-from relief_shading_plugin.core.windows import Window, windows
+from relief_shading_plugin.core.windows import Window, cut, windows
 
 
 @st.composite
@@ -79,8 +79,9 @@ def test_a_k_range_beyond_0_to_1_is_refused(k_min, k_max):
 def test_default_large_tiles_are_chosen_for_the_fewest_computed_cells(models, size, azimuth):
     options = ShadeOptions(azimuth=azimuth)
     info = load_model(models["identity"]).info
-    rotation = Rotation(azimuth - info.light_azimuth, size, size, margin=options.blend + SAMPLING_MARGIN)
-    chosen = choose_tiles(info, options, rotation, size, size)
+    rotation = Rotation(azimuth - info.light_azimuth, size, size,
+                        margin=pooling_blend(options.blend, info.tiles.border) + SAMPLING_MARGIN)
+    chosen = choose_tiles(info, options, rotation, Window(0, 0, size, size))
     raster = lattice_polygon(rotation, Window(0, 0, size, size))
     needed = {tile for window in windows(size, size, options.window)
               for tile in tiles_for_window(chosen, lattice_polygon(rotation, window))}
@@ -88,14 +89,57 @@ def test_default_large_tiles_are_chosen_for_the_fewest_computed_cells(models, si
     fixed = computed_cells(TileGeometry(256, 156).resized(1024), raster)
     assert computed_cells(chosen, raster) <= fixed
     if size == 5000 and azimuth == 315:
-        assert chosen.input_size == 960 and computed_cells(chosen, raster) < 0.9 * fixed
+        assert chosen.input_size == 1152 and computed_cells(chosen, raster) < 0.9 * fixed
     if size == 1000:
         assert len(needed) == 1, "a small raster is one tile"
+
+
+@pytest.mark.parametrize("azimuth", [315, 352])
+def test_a_canvas_sized_area_costs_the_same_few_tiles_wherever_it_lies(models, azimuth):
+    """The lattice is anchored at the area shaded: a 700 x 1000 view unturned is one tile wherever it
+    lies (anchored at the raster's corner, it needed up to four 1280-cell tiles: 6.5 million cells);
+    turned, the same tiles wherever it lies, never more cells than on the raster's lattice."""
+    options = ShadeOptions(azimuth=azimuth)
+    info = load_model(models["identity"]).info
+    angle = azimuth - info.light_azimuth
+    margin = pooling_blend(options.blend, info.tiles.border) + SAMPLING_MARGIN + EXTENT_CONTEXT
+    whole = Rotation(angle, 5000, 5000, margin=margin)
+    on_raster = choose_tiles(info, options, whole, Window(0, 0, 5000, 5000))
+    costs = set()
+    for row, col in [(2000, 2000), (1937, 3011), (0, 4000), (4300, 17)]:
+        area = Window(row, col, 700, 1000)
+        rotation = Rotation(angle, 5000, 5000, margin=margin, area=area)
+        chosen = choose_tiles(info, options, rotation, area)
+        needed = {tile for window in cut(area, options.window)
+                  for tile in tiles_for_window(chosen, lattice_polygon(rotation, window))}
+        assert computed_cells(chosen, lattice_polygon(rotation, area)) == len(needed) * chosen.input_size ** 2
+        assert len(needed) * chosen.input_size ** 2 <= computed_cells(on_raster, lattice_polygon(whole, area))
+        costs.add((len(needed), chosen.input_size))
+    assert len(costs) == 1
+    if azimuth == 315:
+        assert costs == {(1, 1216)}, "one tile: 1000 cells, borders, blends and the context around them"
 
 
 def test_a_tile_size_given_is_kept(models):
     info = load_model(models["identity"]).info
     rotation = Rotation(0, 5000, 5000, margin=22)
-    assert choose_tiles(info, ShadeOptions(tile_size=512), rotation, 5000, 5000).input_size == 512
+    assert choose_tiles(info, ShadeOptions(tile_size=512), rotation, Window(0, 0, 5000, 5000)).input_size == 512
     with pytest.raises(ShadingError, match="multiple of 32"):
-        choose_tiles(info, ShadeOptions(tile_size=500), rotation, 5000, 5000)
+        choose_tiles(info, ShadeOptions(tile_size=500), rotation, Window(0, 0, 5000, 5000))
+
+
+@given(st.sampled_from([256, 512, 768, 1024, 1280]), st.integers(0, 60), st.integers(0, 4000), st.integers(0, 4000),
+       st.integers(200, 1500), st.integers(200, 1500))
+def test_every_tile_pools_the_terrain_in_the_phase_of_the_whole_run(size, blend, row, col, height, width):
+    """Tiles lie whole poolings (32 cells) apart, and an area's lattice moves with it by whole poolings: a
+    tile's first input cell falls on the grid in the same phase (mod 32) for every tile of any area."""
+    border = 50
+    tiles = TileGeometry(size, size - 2 * border, pooling_blend(blend, border))
+    assert tiles.step % 32 == 0 and blend <= tiles.blend < blend + 32
+    area = Window(min(row, 5000 - height), min(col, 5000 - width), height, width)
+    whole, part = (Rotation(0, 5000, 5000, margin=tiles.blend + SAMPLING_MARGIN, area=a) for a in (None, area))
+    first_input_cells = {(k * tiles.step - tiles.border - rotation.offset[axis]) % 32
+                         for rotation in (whole, part) for axis in (0, 1) for k in range(3)}
+    assert len(first_input_cells) == 1
+    u, v = part.to_lattice(area.row, area.col)
+    assert u >= part.margin and v >= part.margin, "the area starts at least the margin into the lattice"

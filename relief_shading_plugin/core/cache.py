@@ -1,11 +1,117 @@
 """What a run can keep for the next one in the same process: the onnxruntime sessions, each DEM's
-scan (its elevation range) and its resampled pyramid. The live view keeps one for all its views, so
-that a view does only the work that its own cells need."""
+scan (its elevation range) and its pyramid of overviews. The live view keeps one for all its views,
+so that a view does only the work that its own cells need.
+
+Entries are keyed by the file and its version (size and modification time): a DEM or a model
+rewritten on disk is read again."""
+import hashlib
+import os
+import shutil
+import tempfile
+import threading
+
+from osgeo import gdal
+
+PYRAMID_FACTOR = 2      # cells at least this many times the DEM's: resampled from the pyramid
+SMALLEST_LEVEL = 256    # cells a side of the pyramid's coarsest level
+
+
+def _version(path):
+    """A file's identity and version; a path that is no file (a /vsi path, a URL) is its own key."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return (path,)
+    return (os.path.realpath(path), stat.st_size, stat.st_mtime_ns)
+
+
+def _name(key):
+    return hashlib.sha1(repr(key).encode()).hexdigest()[:16]
 
 
 class ShadingCache:
-    """Kept between runs of one process. `folder`: where the pyramids of DEMs without overviews go
-    (the QGIS profile's cache); None keeps sessions and scans only."""
+    """Kept between runs of one process (threads may share it). `folder`: where the pyramids of DEMs
+    go, kept from one session to the next (the QGIS profile's cache); None: no pyramids, every view
+    resamples from the DEM's own cells."""
 
     def __init__(self, folder=None):
         self.folder = folder
+        self._lock = threading.Lock()
+        self._models, self._scans, self._pyramids, self._water = {}, {}, {}, {}
+        self._scratch = None   # a folder of its own for the water, gone with the cache
+
+    def _kept(self, store, key, make):
+        with self._lock:
+            if key in store:
+                return store[key]
+        value = make()   # outside the lock: a slow scan does not hold up another run's model
+        with self._lock:
+            return store.setdefault(key, value)
+
+    def model(self, path, device, load):
+        """The model at `path` on `device`, loaded by load() once per version of the file."""
+        return self._kept(self._models, (_version(path), device), load)
+
+    def scan(self, path, band, height, width, scan):
+        """The scan of band `band` of the DEM at `path`, by scan(path, band, height, width), once."""
+        return self._kept(self._scans, (_version(path), band, height, width),
+                          lambda: scan(path, band, height, width))
+
+    def water(self, dem, options, grid, burn):
+        """The water of `options` (WATER, its layer, as nodata) on `grid` of the DEM at `dem`, burnt by
+        burn(folder) once per version of both files, into a folder that lasts as long as the cache."""
+        key = (_version(dem), _version(options.water), options.water_layer, options.water_nodata, grid)
+        return self._kept(self._water, key, lambda: burn(self._scratch_folder()))
+
+    def _scratch_folder(self):
+        with self._lock:
+            if self._scratch is None:
+                self._scratch = tempfile.TemporaryDirectory(prefix="neural_hillshade_cache_")
+        return tempfile.mkdtemp(dir=self._scratch.name)
+
+    def pyramid(self, dataset, band, native, grid):
+        """Band `band` of `dataset` with overviews (a VRT beside its .ovr in the folder, made once per
+        version of the DEM), to resample from where the grid's cells are at least PYRAMID_FACTOR times
+        the DEM's; None where they are finer, where the DEM has overviews of its own (GDAL reads
+        those) or where there is no folder."""
+        coarser = min(grid.cell_x / native.cell_x, grid.cell_y / native.cell_y)
+        if self.folder is None or coarser < PYRAMID_FACTOR or \
+                dataset.GetRasterBand(band).GetOverviewCount():
+            return None
+        key = (_version(dataset.GetDescription()), band)
+        return self._kept(self._pyramids, key, lambda: self._build(dataset, band, key))
+
+    def _build(self, dataset, band, key):
+        levels, side = [], min(dataset.RasterXSize, dataset.RasterYSize)
+        while side // 2 ** (len(levels) + 1) >= SMALLEST_LEVEL:
+            levels.append(2 ** (len(levels) + 1))
+        if not levels:
+            return None
+        folder = os.path.join(self.folder, _name(key))
+        if not os.path.exists(os.path.join(folder, "dem.vrt.ovr")):
+            os.makedirs(self.folder, exist_ok=True)
+            building = tempfile.mkdtemp(prefix=os.path.basename(folder) + ".", dir=self.folder)
+            try:
+                vrt = gdal.BuildVRT(os.path.join(building, "dem.vrt"), dataset, bandList=[band])
+                _overviews(vrt, levels)
+                vrt = None
+                os.replace(building, folder)   # whole, or not at all
+            except OSError:
+                if not os.path.exists(os.path.join(folder, "dem.vrt.ovr")):   # not another process's
+                    raise
+            finally:
+                shutil.rmtree(building, ignore_errors=True)
+        return gdal.Open(os.path.join(folder, "dem.vrt"))
+
+
+def _overviews(dataset, levels):
+    """Averaged overviews in an external .ovr, compressed: a third as many cells as the DEM."""
+    options = {"COMPRESS_OVERVIEW": "DEFLATE", "PREDICTOR_OVERVIEW": "3"}
+    previous = {name: gdal.GetConfigOption(name) for name in options}
+    try:
+        for name, value in options.items():
+            gdal.SetConfigOption(name, value)
+        dataset.BuildOverviews("AVERAGE", levels)
+    finally:
+        for name, value in previous.items():
+            gdal.SetConfigOption(name, value)

@@ -1,9 +1,10 @@
-"""The global tile lattice, as pure geometry: which tiles a window of the grid needs, which cells
+"""The tile lattice of a run, as pure geometry: which tiles a window of the grid needs, which cells
 of the source those tiles read, and the tile size that computes the fewest cells.
 
-The lattice is the grid turned by the light's rotation (rotation.Rotation) and cut into the
-network's tiles (tiling.TileGeometry). Because it is global, any window's cells come out the same
-whichever process shades them.
+The lattice is the grid turned by the light's rotation (rotation.Rotation), anchored at the area
+shaded, and cut into the network's tiles (tiling.TileGeometry). It is one for the whole area, so any
+window's cells come out the same whichever process shades them; and its tiles lie whole poolings of
+the network apart, in the same phase for any area, so an extent shades as in the whole run.
 """
 import math
 
@@ -15,6 +16,9 @@ from .tiling import SIZE_MULTIPLE, TileGeometry
 from .windows import Window, cut
 
 SAMPLING_MARGIN = 2        # lattice cells around a window for bilinear sampling
+# lattice cells that the tiles of an extent reach beyond the network's border: the network draws a cell
+# from the terrain within some 80 cells around it, and so from more than a tile's border of 50
+EXTENT_CONTEXT = SIZE_MULTIPLE
 # input cells of a tile tried when the model accepts any size; above 1280 the network's
 # activations pass 1 GB
 LARGE_TILES = range(768, 1280 + 1, SIZE_MULTIPLE)
@@ -25,10 +29,22 @@ def computed_cells(tiles, polygon):
     return len(tiles_for_window(tiles, polygon)) * tiles.input_size ** 2
 
 
-def choose_tiles(info, options, rotation, height, width):
+def pooling_blend(blend, border):
+    """The blending width from `blend` (BLEND) up at which neighbouring tiles lie a whole number of the
+    network's poolings (SIZE_MULTIPLE cells) apart: every tile then pools every cell of the terrain in
+    the same phase, so a cell shades alike in whichever tiles it falls (in other phases the network
+    draws it up to 20 grey levels otherwise), and an extent shaded alone comes out as in the whole run.
+    Tiles are multiples of SIZE_MULTIPLE, so the step between them, input - 2 border - blend, is one
+    where 2 border + blend is."""
+    return blend + (-(2 * border + blend)) % SIZE_MULTIPLE
+
+
+def choose_tiles(info, options, rotation, area):
     """Tile geometry: the model's own or the user's; where the model accepts any size, by default
-    the large tile that computes the fewest cells for the whole raster (so never per window)."""
-    native = TileGeometry(info.tiles.input_size, info.tiles.output_size, options.blend)
+    the large tile that computes the fewest cells for the whole area shaded (a Window of the grid;
+    so never per window). The blending width is BLEND's, rounded up by pooling_blend."""
+    border = info.tiles.border
+    native = TileGeometry(info.tiles.input_size, info.tiles.output_size, pooling_blend(options.blend, border))
     if options.tile_size not in (None, native.input_size) and not info.dynamic_size:
         raise ShadingError(f"The model only accepts {native.input_size}-cell tiles, not {options.tile_size}.")
     if not info.dynamic_size:
@@ -37,12 +53,12 @@ def choose_tiles(info, options, rotation, height, width):
         raise ShadingError(f"The tile size {options.tile_size} must be a multiple of {SIZE_MULTIPLE} and at least "
                            f"the model's {native.input_size}.")
     # no larger than the whole lattice needs, so a small raster is one tile
-    enough = rotation.extent + 2 * (native.border + native.blend + SAMPLING_MARGIN)
+    enough = rotation.extent + rotation.shift + 2 * (native.border + rotation.margin)
     enough = -(-enough // SIZE_MULTIPLE) * SIZE_MULTIPLE
     candidates = [options.tile_size] if options.tile_size else LARGE_TILES
     sizes = sorted({max(native.input_size, min(size, enough)) for size in candidates})
-    raster = lattice_polygon(rotation, Window(0, 0, height, width))
-    return min((native.resized(size) for size in sizes), key=lambda tiles: computed_cells(tiles, raster))
+    shaded = lattice_polygon(rotation, area)
+    return min((native.resized(size) for size in sizes), key=lambda tiles: computed_cells(tiles, shaded))
 
 
 def lattice_polygon(rotation, window, margin=SAMPLING_MARGIN):

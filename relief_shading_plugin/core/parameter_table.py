@@ -192,17 +192,21 @@ PARAMETERS = (
     Parameter('extent', 'extent', metavar=('XMIN', 'YMIN', 'XMAX', 'YMAX'),
               label='Shade only this extent (preview)',
               help=('Shades only the cells of the elevation model inside this extent, in any CRS, to try the '
-                    'settings on a small area first: its cells come out exactly as in a shading of the whole layer, '
-                    'so the result is also a clean piece of it. The result covers just these cells. Empty: the '
-                    'whole layer.'),
+                    'settings on a small area first, in a fraction of the time: with the tones of the whole layer, '
+                    'its cells come out as in a shading of the whole layer (to within a few grey levels near its '
+                    'edges, where the network sees the terrain around the extent). The result covers just these '
+                    'cells. Empty: the whole layer.'),
               shell_help=("shade only the cells of this rectangle, in the coordinates of the DEM's CRS (its units: "
-                          'metres, degrees, ...): a quick preview of a large DEM whose cells are exactly those of '
-                          'the whole shading there; OUTPUT covers just that rectangle')),
+                          'metres, degrees, ...): a quick preview of a large DEM, its cells as in the whole shading '
+                          'to within a few grey levels; OUTPUT covers just that rectangle')),
     Parameter('blend', 'integer', minimum=0, default=20, metavar='CELLS', group='advanced',
               label='Tile blending width (cells)',
               help=('The network shades tile by tile; this is the width of the seam where neighbouring tiles '
-                    'cross-fade.'),
-              shell_help='width of the seams where neighbouring tiles cross-fade (default: {default})'),
+                    'cross-fade, widened by up to 31 cells so that tiles lie whole 32-cell steps of the network '
+                    'apart (28 cells for the default 20, with the shipped networks): then the network draws each '
+                    'cell alike in whichever tile it falls.'),
+              shell_help=('width of the seams where neighbouring tiles cross-fade, widened to whole 32-cell steps '
+                          'of the network (default: {default}, 28 with the shipped networks)')),
     Parameter('tile_size', 'integer', minimum=32, metavar='CELLS', group='advanced',
               label='Tile size (cells)',
               help=('Input cells of each tile, a multiple of 32. Empty: large tiles of 768 to 1280 cells, the size '

@@ -9,7 +9,7 @@ from typing import Optional
 
 from .errors import ShadingError
 from .grid import Grid, ground_cells, metres_per_cell, native_grid, shading_grid
-from .lattice import SAMPLING_MARGIN, area_windows, choose_tiles, read_region
+from .lattice import EXTENT_CONTEXT, SAMPLING_MARGIN, area_windows, choose_tiles, pooling_blend, read_region
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range
 from .parameters import named, parameter_named
 from .raster_io import PlannedElevations, resampled
@@ -27,7 +27,7 @@ SMALLEST_MEANINGFUL = 32    # cells a side below which the network sees too litt
 
 @dataclass(frozen=True)
 class ShadingPlan:
-    source: str          # the raster that is read: the DEM, or its copy resampled onto the grid
+    source: str          # the raster that is read: the DEM, or a warped VRT of it on the grid
     band: int
     model_path: str      # the model file that runs (the int8 sibling where that was chosen)
     model_name: str
@@ -157,16 +157,24 @@ def _water(options, grid, projection, elevations, workdir, report):
     return water
 
 
-def _elevations(dataset, options, grid, native, workdir, scan, report):
-    """(the source read, its band, its scan, the water on the grid): the DEM, or its copy resampled onto
-    the grid; scanned once by scan(source, band, height, width)."""
-    source, band = (dataset, options.band) if grid == native else (resampled(dataset, options.band, grid, workdir), 1)
-    path = source.GetDescription()
-    scanned = scan(path, band, grid.height, grid.width)
+def _elevations(dataset, options, grid, native, workdir, scan, report, cache):
+    """(the source read, its band, the DEM's scan, the water on the grid): the DEM, or a VRT of it
+    resampled onto the grid (see raster_io.resampled). The scan, by scan(path, band, height, width), is
+    of the DEM's own cells: the whole DEM's elevation range, whatever the cells and the extent shaded,
+    so that a preview or a view of the canvas has the tones of the whole run. `cache`: a ShadingCache
+    that keeps the scan, the pyramid and the water for the next run, or None."""
+    path = dataset.GetDescription()
+    raster = (path, options.band, native.height, native.width)
+    scanned = cache.scan(*raster, scan) if cache else scan(*raster)
+    pyramid = cache and cache.pyramid(dataset, options.band, native, grid)
+    source, band = (dataset, options.band) if grid == native else \
+        (resampled(dataset, options.band, grid, workdir, pyramid), 1)
     elevations = PlannedElevations(source, band, scanned)   # reads nothing but the shores of water
-    water = None if options.water is None else \
-        _water(options, grid, dataset.GetProjection(), elevations, workdir, report)
-    return path, band, scanned, water
+    if options.water is None:
+        return source.GetDescription(), band, scanned, None
+    burn = lambda folder: _water(options, grid, dataset.GetProjection(), elevations, folder, report)  # noqa: E731
+    water = cache.water(path, options, grid, burn) if cache else burn(workdir)
+    return source.GetDescription(), band, scanned, water
 
 
 def _ranges(info, options, scanned, cell_m, report):
@@ -198,12 +206,15 @@ def _metadata(info, model, azimuth, z_range, k_range, cell_m):
             "NEURAL_HILLSHADE_CELL_SIZE_M": f"{cell_m:.6g}"}
 
 
-def _lattice(info, options, azimuth, grid, report):
-    """The light's rotation and the tiles: the raster starts far enough into the lattice that its edges
-    need no neighbouring tile."""
-    rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width,
-                        margin=options.blend + SAMPLING_MARGIN)
-    tiles = choose_tiles(info, options, rotation, grid.height, grid.width)
+def _lattice(info, options, azimuth, grid, area, report):
+    """The light's rotation and the tiles, both fitted to the area shaded (a Window of the grid): the
+    area starts far enough into the lattice that its edges need no neighbouring tile, and a preview or
+    a view of the canvas needs only the tiles its own size needs."""
+    margin = pooling_blend(options.blend, info.tiles.border) + SAMPLING_MARGIN
+    if area.size < grid.width * grid.height:   # an extent's edges see the terrain beyond, as the whole run does
+        margin += EXTENT_CONTEXT
+    rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width, margin=margin, area=area)
+    tiles = choose_tiles(info, options, rotation, area)
     report.info(f"Light from {azimuth:g} degrees (the DEM turned {rotation.angle:g} degrees); tiles of "
                 f"{tiles.input_size} cells shading their central {tiles.output_size}, blended over {tiles.blend}.")
     return rotation, tiles
@@ -216,24 +227,25 @@ def _describe_area(area, grid, tile_count, tiles):
             "computed by the network (the time it takes follows from the first tile).")
 
 
-def plan_shading(dataset, model, options, report, workdir, scan):
+def plan_shading(dataset, model, options, report, workdir, scan, cache=None):
     """Decide the run for the whole raster of `dataset` (open_elevation) with `model` (load_model), both
-    checked: the grid, the elevation range, the K range, the rotation, the tiles and the area. A
-    resampled copy of the DEM, and the water's raster, go into `workdir`. `scan(source, band, height,
-    width)` scans the raster that is read (in this process or split over many, see raster_io.scan_area)
-    and returns (lowest, highest elevation, nodata cells). Returns the ShadingPlan."""
+    checked: the grid, the elevation range, the K range, the rotation, the tiles and the area. The
+    warped VRT of a resampled DEM, and the water's raster, go into `workdir`. `scan(path, band, height,
+    width)` scans the DEM (in this process or split over many, see raster_io.scan_area) and returns
+    (lowest, highest elevation, nodata cells). `cache`: a ShadingCache that keeps the scan, the DEM's
+    pyramid and the water between runs, or None. Returns the ShadingPlan."""
     info = model.info
     azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells. {model.describe_device()}")
     grid, native, cell_m = _grid(dataset, options, info, report)
-    source, band, scanned, water = _elevations(dataset, options, grid, native, workdir, scan, report)
+    source, band, scanned, water = _elevations(dataset, options, grid, native, workdir, scan, report, cache)
     z_range, k_range = _ranges(info, options, scanned, cell_m, report)
-    rotation, tiles = _lattice(info, options, azimuth, grid, report)
+    area = from_bounds(options.extent, grid)
+    rotation, tiles = _lattice(info, options, azimuth, grid, area, report)
     tone = Tone.of(options, model, z_range, k_range, azimuth, cell_m, needed=water is not None)
     if tone is not None:
         report.info(_describe_tone(tone, water))
-    area = from_bounds(options.extent, grid)
     tile_count = len({tile for _, _, needed in area_windows(rotation, tiles, area, options.window) for tile in needed})
     report.info(_describe_area(area, grid, tile_count, tiles))
     return ShadingPlan(source=source, band=band, model_path=model.path, model_name=info.name, azimuth=azimuth,

@@ -64,13 +64,14 @@ class ShadeResult:
     seconds: float
 
 
-def _open(input_path, output_path, model_path, options):
+def _open(input_path, output_path, model_path, options, cache=None):
     """The DEM and the model of a run, (dataset, model), checked before any work is done."""
     dataset = open_elevation(input_path, options.band)
     running = model_file(model_path, options.precision)
     refuse_overwriting(output_path, dataset, {model_path, running})
     check_options(options)
-    return dataset, load_model(running, device=options.device)
+    load = lambda: load_model(running, device=options.device)   # noqa: E731
+    return dataset, (cache.model(running, options.device, load) if cache else load())
 
 
 def scan_block(source, band, area):
@@ -116,8 +117,8 @@ def shade_dem(input_path, output_path, model_path, options=None, report=None, fo
     options, report = options or ShadeOptions(), report or Report()
     started = time.perf_counter()
     with gdal_exceptions(), _run_folder(folder) as workdir:
-        dataset, model = _open(input_path, output_path, model_path, options)
-        plan = plan_shading(dataset, model, options, report, workdir, _scan_here)
+        dataset, model = _open(input_path, output_path, model_path, options, cache)
+        plan = plan_shading(dataset, model, options, report, workdir, _scan_here, cache)
         target = output_path if folder is None else os.path.join(folder, "shading.tif")
         path, tile_count = shade_area(plan, model, plan.area, target, report, workdir)
     seconds = time.perf_counter() - started

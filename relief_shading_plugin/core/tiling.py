@@ -2,9 +2,9 @@
 
 A model reads an input tile of `input_size` cells and shades only its centre, the output
 tile, `border` cells in from each side (the paper's 256 -> 156 with a border of 50). Output
-tiles lie on one global lattice: tile k covers cells [k * step, k * step + output_size) with
+tiles lie on the run's lattice: tile k covers cells [k * step, k * step + output_size) with
 step = output_size - blend, so neighbours overlap by `blend` cells. In the overlap, linear
-ramps that add up to exactly 1 cross-fade the two tiles. Because the lattice is global, a
+ramps that add up to exactly 1 cross-fade the two tiles. Because the lattice is the run's, a
 cell's value never depends on which window asked for it.
 """
 from dataclasses import dataclass
