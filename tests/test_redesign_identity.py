@@ -1,5 +1,7 @@
-"""Byte for byte as before the redesign of the core (issue 17): the same runs, shaded with this tree
-and with the tree of commit BASE (the last one before it), give the same files.
+"""Byte for byte as at commit BASE: the same runs, shaded with this tree and with the tree of BASE,
+give the same files, so that a change of the code's shape (the redesign of the core, issue 17) or a
+faster path changes no pixel. BASE moves only where the pixels change on purpose: last at the
+lattice anchored at the area in whole poolings (BLEND rounded up, the scan of the DEM's own cells).
 
 Both trees shade with this tree's models, so the comparison stays meaningful when a new network is
 shipped; the old tree is unpacked from git into a temporary folder. Through the core (every DEM of
@@ -19,7 +21,7 @@ from osgeo import gdal, ogr, osr
 from qgis_run import shade as qgis_shade
 from rasters import DEMS, ROOT
 
-BASE = "12b2c96"   # the core before its split (with the point reflection at the edges): shade.py whole
+BASE = "8a07b59"   # tiles in whole poolings, anchored at the area (before: 12b2c96, the core before its split)
 CROP = 300
 NETWORK = os.path.join(ROOT, "models", "neural_swisstopo_smr100.onnx")
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
