@@ -239,8 +239,7 @@ class LiveView(QgsDockWidget):
         except (ViewProblem, OutsideTheDem, ShadingError, ValueError) as problem:
             self.panel.status.setText(str(problem))
             return
-        # no cache: the save may run beside a view, and the session's cache serves one shading at a time
-        self.saves.append(ShadingTask(f"Saving the {LAYER_NAME.lower()}", shading, None, self.saved))
+        self.saves.append(ShadingTask(f"Saving the {LAYER_NAME.lower()}", shading, self.cache, self.saved))
         QgsApplication.taskManager().addTask(self.saves[-1])
 
     def saved(self, task):
