@@ -5,7 +5,9 @@ the tiles the window needs shaded (TileShader: the network on the DEM turned ont
 weighted by the blending ramps), blends them, turns the result back onto the grid, applies the
 tone and water, writes the window and forgets the tiles no later window needs.
 """
+import collections
 import math
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -41,20 +43,27 @@ class TileShader:
                        limits=self.z_range)
         return normalise_elevation(z, *self.z_range, *self.k_range)[None, None]
 
-    def shade(self, network_input):
-        return self.model.run(network_input)[0, 0] * self.weights
+    def shaded(self, schedule):
+        """The shaded tiles of `schedule`, in its order: the model's tiles_at_once in the network side by
+        side, and the next tile's input prepared meanwhile."""
+        at_once = self.model.tiles_at_once
+        network = threading.Semaphore(at_once)
 
-    def inputs(self, schedule):
-        """Network inputs in the order of `schedule`, each prepared while the model shades the one before."""
-        with ThreadPoolExecutor(max_workers=1) as reader:
-            pending = None
+        def shade(tile):
+            network_input = self.network_input(tile)
+            with network:
+                return self.model.run(network_input, side_by_side=at_once > 1)[0, 0] * self.weights
+
+        pool, pending = ThreadPoolExecutor(max_workers=at_once + 1), collections.deque()
+        try:
             for tile in schedule:
-                ahead = reader.submit(self.network_input, tile)
-                if pending is not None:
-                    yield pending.result()
-                pending = ahead
-            if pending is not None:
-                yield pending.result()
+                pending.append(pool.submit(shade, tile))
+                if len(pending) > at_once:
+                    yield pending.popleft().result()
+            while pending:
+                yield pending.popleft().result()
+        finally:   # cancelled or failed: the tiles not started are dropped
+            pool.shutdown(wait=True, cancel_futures=True)
 
     def on_grid(self, needed, polygon, window):
         """The blended shading turned back onto the cells of a window."""
@@ -105,7 +114,7 @@ def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
     """The block loop: shade the tiles each window needs, write the window, forget spent tiles.
     Windows are cells of the grid; the writer's raster starts at grid cell `origin` (row, col)."""
     last_use = {tile: i for i, (_, _, needed) in enumerate(windows) for tile in needed}
-    inputs = shader.inputs(list(last_use))   # dicts keep the order of first need
+    tiles = shader.shaded(list(last_use))   # dicts keep the order of first need
     shaded, started = 0, time.perf_counter()
     try:
         for index, (window, polygon, needed) in enumerate(windows):
@@ -113,7 +122,7 @@ def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
                 if tile not in shader.cache:
                     if report.cancelled():
                         raise Cancelled()
-                    shader.cache[tile] = shader.shade(next(inputs))
+                    shader.cache[tile] = next(tiles)
                     shaded += 1
                     report.progress(shaded / len(last_use))
                     if shaded == 1 and len(last_use) > 1:
@@ -126,7 +135,7 @@ def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
                 if last_use[tile] == index:
                     del shader.cache[tile]
     finally:
-        inputs.close()
+        tiles.close()
     return len(last_use)
 
 

@@ -45,8 +45,13 @@ def flat_tones(model, levels=FLAT_LEVELS):
 
 
 def smoothstep(x, low, high):
-    t = np.clip((x - low) / (high - low), 0.0, 1.0)
-    return t * t * (3 - 2 * t)
+    t = (x - low) * (1 / (high - low))
+    np.clip(t, 0.0, 1.0, out=t)
+    step = t * t
+    t *= -2
+    t += 3
+    step *= t   # t * t * (3 - 2 t)
+    return step
 
 
 @dataclass(frozen=True)
@@ -73,9 +78,17 @@ class Tone:
         return cls(z_range, k_range, azimuth, cell_m, flat_tones(model), **chosen)
 
     def flat_tone(self, z):
-        """The network's tone of flat land at elevations z."""
+        """The network's tone of flat land at elevations z (float32: the levels are evenly spaced, so
+        the interpolation is arithmetic, no search)."""
+        steps = len(FLAT_LEVELS) - 1
         k = normalise_elevation(z, *self.z_range, *self.k_range)
-        return np.interp(k, FLAT_LEVELS, self.flat).astype(np.float32)
+        np.clip(k, 0.0, 1.0, out=k)
+        k *= np.float32(steps)
+        below = np.minimum(k, np.float32(steps - 1)).astype(np.intp)
+        flat = np.asarray(self.flat, np.float32)
+        k -= below            # the fraction of the way to the next level
+        rise = np.diff(flat)
+        return flat[below] + k * rise[below]
 
     def water_tone(self, z):
         """The even tone of water at level z: flat land's, through the brightness curve."""
@@ -83,26 +96,36 @@ class Tone:
 
     def apply(self, shading, z):
         """The shading of a block with the controls applied; `z` holds its elevations with one cell
-        more on every side (for slopes)."""
+        more on every side (for slopes). In float32, in place where it can: a control costs what its
+        arithmetic costs (float64 would move no cell by a grey level)."""
         inner = z[1:-1, 1:-1]
+        shading = np.array(shading, np.float32)
         if self.flat_detail:
-            shading = shading + self.lowland_detail(z)
+            shading += self.lowland_detail(z)
         if self.aerial_perspective or self.contrast != 1.0:
             flat = self.flat_tone(inner)
-            gain = self.contrast
+            gain = np.float32(self.contrast)
             if self.aerial_perspective:
                 z_min, z_max = self.z_range
-                height = np.clip((inner - z_min) / (z_max - z_min), 0, 1) if z_max > z_min else 0.5
-                gain = gain * 2.0 ** (self.aerial_perspective * (2 * height - 1))
-            shading = flat + (shading - flat) * gain
+                if z_max > z_min:   # 2 ** (amount * (2 height - 1)), height 0-1 over the elevation range
+                    height = inner.astype(np.float32)
+                    height -= np.float32(z_min)
+                    height *= np.float32(1 / (z_max - z_min))
+                    np.clip(height, 0.0, 1.0, out=height)
+                    height *= np.float32(2 * self.aerial_perspective)
+                    height -= np.float32(self.aerial_perspective)
+                    gain = np.exp2(height, out=height) * gain
+            shading -= flat
+            shading *= gain
+            shading += flat
         return self.curve(shading)
 
     def curve(self, shading):
         """Brightness: a power curve that keeps black and white (and clips to 0-1)."""
-        shading = np.clip(shading, 0.0, 1.0)
+        shading = np.clip(np.asarray(shading, np.float32), 0.0, 1.0)
         if self.brightness:
-            shading = shading ** (2.0 ** -self.brightness)
-        return shading.astype(np.float32)
+            shading **= np.float32(2.0 ** -self.brightness)
+        return shading
 
     def lowland_detail(self, z):
         """Analytic shading's departure from its tone of flat land, on gentle slopes only (in float32:
@@ -110,6 +133,11 @@ class Tone:
         p, q = horn_gradients(z.astype(np.float32), np.float32(self.cell_m))
         rise = np.hypot(p, q)   # tan(slope): the fade's bounds as tangents spare an arctan per cell
         fade = smoothstep(rise, math.tan(math.radians(GENTLE)), math.tan(math.radians(STEEP)))
-        weight = self.flat_detail * (1 - fade)
-        analytic = lambert(p * DETAIL_EXAGGERATION, q * DETAIL_EXAGGERATION, self.azimuth, DETAIL_ALTITUDE)
-        return (weight * (analytic - math.sin(math.radians(DETAIL_ALTITUDE)))).astype(np.float32)
+        p *= np.float32(DETAIL_EXAGGERATION)
+        q *= np.float32(DETAIL_EXAGGERATION)
+        detail = lambert(p, q, self.azimuth, DETAIL_ALTITUDE)
+        detail -= np.float32(math.sin(math.radians(DETAIL_ALTITUDE)))
+        fade -= 1
+        fade *= np.float32(-self.flat_detail)   # the weight: flat_detail * (1 - fade)
+        detail *= fade
+        return detail
