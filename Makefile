@@ -34,8 +34,10 @@ $(STAMP): requirements.txt pyproject.toml
 	$(PYTHON) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation --no-warn-script-location -e .
 	touch $@
 
+# the analytic model; the networks' graphs rewritten into the faster equivalent (a rewritten file is left as it is)
 models: setup
 	$(PYTHON) models/build_analytic_model.py
+	for network in $(filter-out %.int8.onnx,$(wildcard models/neural_*.onnx)); do $(PYTHON) models/optimise_graph.py $$network || exit 1; done
 
 package: setup
 	rm -rf build/$(PLUGIN) dist && mkdir -p build/$(PLUGIN)/models dist

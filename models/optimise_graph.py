@@ -148,37 +148,88 @@ def square_roots(g):
             del node.input[1]
 
 
+def fold_light_mix(g):
+    """The light mix, a 1 x 1 convolution of the stacked Lambert shadings (which onnxruntime computes
+    for 8 channels), as the one shading it is: (p a + q b + c) / norm + bias, each light's weights of
+    p and q summed. The shading lit from 315 degrees is taken from its own division, so the stack of
+    the four lights at full resolution is no longer made (pool_parts averages them one by one)."""
+    mix = next(node for node in g.graph.node if node.op_type == "Conv" and len(node.input) == 3
+               and getattr(g.producer.get(node.input[0]), "op_type", None) == "Concat"
+               and g.array(node.input[1]).shape[2:] == (1, 1) and g.array(node.input[1]).shape[0] == 1)
+    lights = g.producer[mix.input[0]]
+    weights, bias = g.array(mix.input[1]).ravel().astype(float), float(g.array(mix.input[2])[0])
+    factors, constant, norms = {}, bias * 0, set()
+    for weight, light in zip(weights, lights.input):
+        division = g.node(light, "Div")
+        norms.add(division.input[1])
+        numerator = g.node(division.input[0], "Add")
+        constant += weight * float(g.array(numerator.input[1]))
+        difference = g.node(numerator.input[0], "Sub")
+        for sign, product in ((1, difference.input[0]), (-1, difference.input[1])):
+            mul = g.node(product, "Mul")
+            factors[mul.input[0]] = factors.get(mul.input[0], 0.0) + sign * weight * float(g.array(mul.input[1]))
+    if len(norms) != 1 or len(factors) != 2:
+        raise ValueError("the lights are not Lambert shadings of one pair of gradients")
+    p = "/optimised/mix_"
+    (east, a), (north, b) = factors.items()
+    inits = [numpy_helper.from_array(np.float32(v), p + name) for name, v in
+             (("a", a), ("b", b), ("c", constant), ("bias", bias))]
+    nodes = [helper.make_node("Mul", [east, p + "a"], [p + "east"], name=p + "east"),
+             helper.make_node("Mul", [north, p + "b"], [p + "north"], name=p + "north"),
+             helper.make_node("Add", [p + "east", p + "north"], [p + "sum"], name=p + "sum"),
+             helper.make_node("Add", [p + "sum", p + "c"], [p + "numerator"], name=p + "numerator"),
+             helper.make_node("Div", [p + "numerator", norms.pop()], [p + "lit"], name=p + "lit"),
+             helper.make_node("Add", [p + "lit", p + "bias"], list(mix.output), name=p + "mix")]
+    first_light = lights.input[0]
+    for node in g.consumers(lights.output[0]):   # the light from 315 degrees, sliced off the stack
+        if node.op_type == "Slice" and [int(g.array(x)[0]) for x in node.input[1:4]] == [0, 1, 1]:
+            for consumer in g.consumers(node.output[0]):
+                consumer.input[:] = [first_light if x == node.output[0] else x for x in consumer.input]
+    at = list(g.graph.node).index(mix)
+    g.graph.node.remove(mix)
+    for i, node in enumerate(nodes):
+        g.graph.node.insert(at + i, node)
+    g.graph.initializer.extend(inits)
+
+
+def _stacked(g, tensor, consumers=1):
+    """The tensors stacked (nested Concats along the channels, each used only here) into `tensor`."""
+    stack = g.producer.get(tensor)
+    if stack is None or stack.op_type != "Concat" or len(g.consumers(tensor)) != consumers \
+            or helper.get_attribute_value(stack.attribute[0]) != 1:
+        return [tensor]
+    return [part for x in stack.input for part in _stacked(g, x)]
+
+
 def pool_parts(g):
     """AveragePool(Concat(parts)) -> Concat(AveragePool(part) for each part): the stacked slope
     features are averaged part by part, and only the quarter-size result is stacked."""
     for pool in [node for node in g.graph.node if node.op_type == "AveragePool"]:
-        stack = g.producer.get(pool.input[0])
-        if stack is None or stack.op_type != "Concat" or len(g.consumers(stack.output[0])) != 1:
+        parts = _stacked(g, pool.input[0])
+        if len(parts) == 1:
             continue
-        pooled = []
-        for i, part in enumerate(stack.input):
-            part_pool = helper.make_node("AveragePool", [part], [f"{pool.output[0]}_part{i}"],
-                                         name=f"{pool.name}_part{i}", **{a.name: helper.get_attribute_value(a)
-                                                                         for a in pool.attribute})
-            pooled.append(part_pool)
+        attributes = {a.name: helper.get_attribute_value(a) for a in pool.attribute}
+        pooled = [helper.make_node("AveragePool", [part], [f"{pool.output[0]}_part{i}"], name=f"{pool.name}_part{i}",
+                                   **attributes) for i, part in enumerate(parts)]
         joined = helper.make_node("Concat", [x.output[0] for x in pooled], list(pool.output), name=pool.name + "_joined",
                                   axis=1)
-        nodes = list(g.graph.node)
-        at = nodes.index(stack)
-        nodes = [x for x in nodes if x is not stack and x is not pool]
-        g.graph.ClearField("node")
-        g.graph.node.extend(nodes[:at] + pooled + [joined] + nodes[at:])
+        at = list(g.graph.node).index(pool)
+        g.graph.node.remove(pool)
+        for i, node in enumerate(pooled + [joined]):
+            g.graph.node.insert(at + i, node)
 
 
 def prune(g):
-    """Drop the nodes (the rewritten tail's constants) whose tensors nothing uses."""
+    """Drop the nodes and the weights whose tensors nothing uses (those the rewritten parts replaced)."""
     while True:
         used = {name for node in g.graph.node for name in node.input} | {o.name for o in g.graph.output}
         dead = [node for node in g.graph.node if not any(out in used for out in node.output)]
         if not dead:
-            return
+            break
         for node in dead:
             g.graph.node.remove(node)
+    for initialiser in [i for i in g.graph.initializer if i.name not in used]:
+        g.graph.initializer.remove(initialiser)
 
 
 def optimised(model):
@@ -189,6 +240,9 @@ def optimised(model):
     rewrite_tail(g)
     g = Graph(copy)
     square_roots(g)
+    fold_light_mix(g)
+    prune(g)
+    g = Graph(copy)
     pool_parts(g)
     prune(g)
     props = {p.key: p.value for p in copy.metadata_props}

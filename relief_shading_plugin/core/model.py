@@ -21,6 +21,7 @@ from .parameters import named, parameter_named
 from .tiling import TileGeometry
 
 DEFAULT_MODEL = "neural_swisstopo_smr100"   # the network trained on swisstopo relief
+SIDE_BY_SIDE = 4   # tiles shaded at once at most, each on threads / 4 of the cores
 REQUIRED_METADATA = ("name", "description", "input_tile_size", "output_tile_size", "cell_size_m",
                      "light_azimuth", "k_min", "k_max", "attribution", "license")
 
@@ -119,24 +120,23 @@ class ReliefModel:
 
     @property
     def tiles_at_once(self):
-        """How many tiles a run shades side by side: one per thread on the CPU (run(side_by_side=True)),
-        one at a time on a GPU."""
-        return self.threads if self.provider == CPU_PROVIDER else 1
+        """Tiles a run shades side by side (run(side_by_side=True)): one a thread on the CPU, at most
+        SIDE_BY_SIDE (each holds its layers in memory); one at a time on a GPU."""
+        return min(self.threads, SIDE_BY_SIDE) if self.provider == CPU_PROVIDER else 1
 
     @functools.cached_property
-    def _one_thread(self):
-        """The same network in a session of one thread. Tiles side by side, each on one thread, never
-        wait for each other, where one tile on all threads waits for the slowest at every layer: 1.3 -
-        1.9x the throughput on two cores, more when other programs share them (the cells are the same
-        bit for bit: onnxruntime splits no sum over its threads)."""
+    def _side_by_side(self):
+        """The network in a session of threads / tiles_at_once threads. Tiles side by side never wait for each
+        other, where one tile on all threads waits for the slowest thread at every layer (README, Speed);
+        their cells are the same bit for bit (onnxruntime splits no sum over threads)."""
         onnxruntime = _import_onnxruntime()
-        return onnxruntime.InferenceSession(self.path, sess_options=session_options(onnxruntime, 1),
-                                            providers=[CPU_PROVIDER])
+        options = session_options(onnxruntime, max(1, self.threads // self.tiles_at_once))
+        return onnxruntime.InferenceSession(self.path, sess_options=options, providers=[CPU_PROVIDER])
 
     def run(self, batch, side_by_side=False):
         """Shade a float32 batch N x 1 x H x W; returns N x 1 x (H - 2b) x (W - 2b). `side_by_side`: one of
         tiles_at_once calls made at the same time from as many threads."""
-        session = self._one_thread if side_by_side and self.tiles_at_once > 1 else self.session
+        session = self._side_by_side if side_by_side and self.tiles_at_once > 1 else self.session
         return session.run(None, {self._input: batch})[0]
 
 
