@@ -45,9 +45,10 @@ class TileShader:
 
     def shaded(self, schedule):
         """The shaded tiles of `schedule`, in its order: the model's tiles_at_once in the network side by
-        side, and the next tile's input prepared meanwhile."""
+        side, the next tiles' inputs prepared meanwhile, and as many shaded ahead while the caller
+        finishes and writes a window (a tile's shading is a few MB)."""
         at_once = self.model.tiles_at_once
-        network = threading.Semaphore(at_once)
+        network, ahead = threading.Semaphore(at_once), 2 * at_once + 1
 
         def shade(tile):
             network_input = self.network_input(tile)
@@ -58,7 +59,7 @@ class TileShader:
         try:
             for tile in schedule:
                 pending.append(pool.submit(shade, tile))
-                if len(pending) > at_once:
+                if len(pending) > ahead:
                     yield pending.popleft().result()
             while pending:
                 yield pending.popleft().result()

@@ -9,11 +9,19 @@ HORN_NORTH = np.array([[1, 2, 1], [0, 0, 0], [-1, -2, -1]], np.float32) / 8
 
 
 def horn_gradients(z, cell_m):
-    """East and north gradients (rise over run) of the cells inside a 1-cell halo of `z`."""
-    def correlate(kernel):
-        return sum(kernel[i, j] * z[i:z.shape[0] - 2 + i, j:z.shape[1] - 2 + j]
-                   for i in range(3) for j in range(3) if kernel[i, j])
-    return correlate(HORN_EAST) / cell_m, correlate(HORN_NORTH) / cell_m
+    """East and north gradients (rise over run) of the cells inside a 1-cell halo of `z`: the kernels
+    above, each a difference along one axis smoothed by 1 2 1 along the other (a few passes over z)."""
+    scale = 1 / (8 * cell_m)
+
+    def smoothed(difference, axis):   # 1 2 1 along `axis`, without the 1-cell halo
+        ahead, middle, behind = (difference[(slice(None),) * axis + (slice(i, difference.shape[axis] - 2 + i),)]
+                                 for i in range(3))
+        total = ahead + behind
+        total += middle
+        total += middle
+        total *= scale
+        return total
+    return smoothed(z[:, 2:] - z[:, :-2], 0), smoothed(z[:-2] - z[2:], 1)
 
 
 def lambert(p, q, azimuth, altitude=45.0):

@@ -78,17 +78,9 @@ class Tone:
         return cls(z_range, k_range, azimuth, cell_m, flat_tones(model), **chosen)
 
     def flat_tone(self, z):
-        """The network's tone of flat land at elevations z (float32: the levels are evenly spaced, so
-        the interpolation is arithmetic, no search)."""
-        steps = len(FLAT_LEVELS) - 1
+        """The network's tone of flat land at elevations z."""
         k = normalise_elevation(z, *self.z_range, *self.k_range)
-        np.clip(k, 0.0, 1.0, out=k)
-        k *= np.float32(steps)
-        below = np.minimum(k, np.float32(steps - 1)).astype(np.intp)
-        flat = np.asarray(self.flat, np.float32)
-        k -= below            # the fraction of the way to the next level
-        rise = np.diff(flat)
-        return flat[below] + k * rise[below]
+        return np.interp(k, FLAT_LEVELS, self.flat).astype(np.float32)
 
     def water_tone(self, z):
         """The even tone of water at level z: flat land's, through the brightness curve."""
