@@ -44,10 +44,11 @@ class TileShader:
         return normalise_elevation(z, *self.z_range, *self.k_range)[None, None]
 
     def shaded(self, schedule):
-        """The shaded tiles of `schedule`, in its order: the model's tiles_at_once in the network side by
-        side, the next tiles' inputs prepared meanwhile, and as many shaded ahead while the caller
-        finishes and writes a window (a tile's shading is a few MB)."""
-        at_once = self.model.tiles_at_once
+        """The shaded tiles of `schedule` (a list), in its order: the model's tiles_at_once in the network side
+        by side (a single tile, as a small view's, on all threads), the next tiles' inputs prepared
+        meanwhile, and as many shaded ahead while the caller finishes and writes a window (a tile's
+        shading is a few MB)."""
+        at_once = min(self.model.tiles_at_once, len(schedule)) or 1
         network, ahead = threading.Semaphore(at_once), 2 * at_once + 1
 
         def shade(tile):
