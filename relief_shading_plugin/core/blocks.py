@@ -19,6 +19,9 @@ from .raster_io import ShadingWriter
 from .rotation import sample, sample_axes
 
 
+AHEAD = 2   # tiles shaded ahead a thread, beyond those in the network, while a window is finished
+
+
 class TileShader:
     """Shades lattice tiles (weighted by their blending ramps) and keeps them while windows need them."""
 
@@ -49,7 +52,7 @@ class TileShader:
         meanwhile, and as many shaded ahead while the caller finishes and writes a window (a tile's
         shading is a few MB)."""
         at_once = min(self.model.tiles_at_once, len(schedule)) or 1
-        network, ahead = threading.Semaphore(at_once), 2 * at_once + 1
+        network, ahead = threading.Semaphore(at_once), AHEAD * at_once + 1
 
         def shade(tile):
             network_input = self.network_input(tile)
