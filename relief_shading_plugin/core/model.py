@@ -16,11 +16,13 @@ import numpy as np
 
 # the exact commands that install onnxruntime by hand, into QGIS's Python or its profile (numpy held)
 from ..dependencies import install_hint as onnxruntime_install_hint
+from .devices import CPU_PROVIDER, DEVICES, GPU_PROVIDERS, execution_providers  # noqa: F401 (DEVICES: the core's names)
 from .errors import ShadingError
 from .parameters import named, parameter_named
 from .tiling import TileGeometry
 
 DEFAULT_MODEL = "neural_swisstopo_smr100"   # the network trained on swisstopo relief
+SIDE_BY_SIDE = 4   # tiles shaded at once at most, each on threads / 4 of the cores
 REQUIRED_METADATA = ("name", "description", "input_tile_size", "output_tile_size", "cell_size_m",
                      "light_azimuth", "k_min", "k_max", "attribution", "license")
 
@@ -43,43 +45,6 @@ def session_options(onnxruntime, threads=None):
     options.graph_optimization_level = onnxruntime.GraphOptimizationLevel.ORT_ENABLE_ALL
     options.intra_op_num_threads = threads or os.cpu_count() or 1
     return options
-
-
-DEVICES = parameter_named("device").choices
-# onnxruntime's GPU providers, preferred in this order: NVIDIA (onnxruntime-gpu), DirectX 12 on Windows
-# (onnxruntime-directml), Apple's Core ML (in onnxruntime's macOS build)
-GPU_PROVIDERS = {"CUDAExecutionProvider": "an NVIDIA GPU (CUDA)", "DmlExecutionProvider": "a DirectX 12 GPU "
-                 "(DirectML)", "CoreMLExecutionProvider": "the Apple GPU and Neural Engine (Core ML)"}
-CPU_PROVIDER = "CPUExecutionProvider"
-
-
-def gpu_package_hint(system=None):
-    """Which onnxruntime package brings a GPU on this operating system."""
-    system = system or platform.system()
-    if system == "Darwin":
-        return ("onnxruntime's own macOS build brings Core ML: install the onnxruntime package from PyPI "
-                "(pip install onnxruntime) in the Python that runs Neural Hillshade (QGIS's, or the command "
-                "line's), on macOS 11 or later")
-    if system == "Windows":
-        return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) or onnxruntime-directml (any "
-                "DirectX 12 GPU) in place of onnxruntime in the Python that runs Neural Hillshade (QGIS's, or the "
-                "command line's)")
-    return ("install onnxruntime-gpu (NVIDIA GPUs, with CUDA 12 and cuDNN 9) in place of onnxruntime in the Python "
-            "that runs Neural Hillshade (QGIS's, or the command line's)")
-
-
-def execution_providers(available, device="auto"):
-    """The providers to ask onnxruntime for, given those it offers (get_available_providers()):
-    "cpu" the CPU only; "gpu" the first GPU it offers, else an error naming the package that brings one;
-    "auto" that GPU where there is one, else the CPU. The CPU always comes last, for what a GPU lacks."""
-    if device not in DEVICES:
-        raise ShadingError(f"{named('device')} must be one of {', '.join(DEVICES)}, not {device!r}.")
-    gpus = [provider for provider in GPU_PROVIDERS if provider in available]
-    if device == "gpu" and not gpus:
-        raise ShadingError(f"{named('device')} is gpu, but this onnxruntime offers no GPU (only "
-                           f"{', '.join(available)}). To shade on a GPU, {gpu_package_hint()}; or choose "
-                           f"{named('device')} auto or cpu.")
-    return ([] if device == "cpu" else gpus[:1]) + [CPU_PROVIDER]
 
 
 @dataclass(frozen=True)
@@ -117,9 +82,26 @@ class ReliefModel:
         where = f"on {gpu}" if gpu else f"on the CPU with {self.threads} threads"
         return f"The network runs {where} (onnxruntime {self.provider})."
 
-    def run(self, batch):
-        """Shade a float32 batch N x 1 x H x W; returns N x 1 x (H - 2b) x (W - 2b)."""
-        return self.session.run(None, {self._input: batch})[0]
+    @property
+    def tiles_at_once(self):
+        """Tiles a run shades side by side (run(side_by_side=True)): one a thread on the CPU, at most
+        SIDE_BY_SIDE (each holds its layers in memory); one at a time on a GPU."""
+        return min(self.threads, SIDE_BY_SIDE) if self.provider == CPU_PROVIDER else 1
+
+    @functools.cached_property
+    def _side_by_side(self):
+        """The network in a session of threads / tiles_at_once threads. Tiles side by side never wait for each
+        other, where one tile on all threads waits for the slowest thread at every layer (README, Speed);
+        their cells are the same bit for bit (onnxruntime splits no sum over threads)."""
+        onnxruntime = _import_onnxruntime()
+        options = session_options(onnxruntime, max(1, self.threads // self.tiles_at_once))
+        return onnxruntime.InferenceSession(self.path, sess_options=options, providers=[CPU_PROVIDER])
+
+    def run(self, batch, side_by_side=False):
+        """Shade a float32 batch N x 1 x H x W; returns N x 1 x (H - 2b) x (W - 2b). `side_by_side`: one of
+        tiles_at_once calls made at the same time from as many threads."""
+        session = self._side_by_side if side_by_side and self.tiles_at_once > 1 else self.session
+        return session.run(None, {self._input: batch})[0]
 
 
 def _number(metadata, key, path):
