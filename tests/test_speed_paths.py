@@ -15,7 +15,7 @@ from osgeo import gdal
 
 from rasters import DEMS, ROOT, read
 
-BASE = "600aa2d"   # the last commit before the faster paths, with the graphs as exported
+BASE = "8a07b59"   # the last commit before the faster paths (tiles in whole poolings), the graphs as exported
 CROP = 1000        # cells a side: several large tiles, shaded side by side
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
 NETWORKS = ("neural_swisstopo_smr100", "neural_swisstopo_smr100_25m")
