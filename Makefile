@@ -77,6 +77,8 @@ train-smoke: setup
 
 bench: setup package
 	$(PYTHON) scripts/bench.py
+	$(PYTHON) scripts/bench_views.py
+	$(PYTHON) scripts/bench_live_view.py
 
 # mutation testing (mutmut, configured in pyproject.toml) of the modules named in MUTATE, one at a time and
 # niced (2 shared cores), each with the fast tests that reach it; `mutmut results` and `mutmut show NAME`
