@@ -9,6 +9,7 @@ import functools
 import math
 import os
 import platform
+import threading
 from dataclasses import dataclass
 from typing import Optional
 
@@ -71,6 +72,7 @@ class ReliefModel:
         self.path, self.session, self.info, self.metadata = path, session, info, metadata
         self.threads = threads
         self._input = session.get_inputs()[0].name
+        self._side, self._making = None, threading.Lock()
 
     @property
     def provider(self):
@@ -88,19 +90,22 @@ class ReliefModel:
         SIDE_BY_SIDE (each holds its layers in memory); one at a time on a GPU."""
         return min(self.threads, SIDE_BY_SIDE) if self.provider == CPU_PROVIDER else 1
 
-    @functools.cached_property
     def _side_by_side(self):
-        """The network in a session of threads / tiles_at_once threads. Tiles side by side never wait for each
-        other, where one tile on all threads waits for the slowest thread at every layer (README, Speed);
-        their cells are the same bit for bit (onnxruntime splits no sum over threads)."""
-        onnxruntime = _import_onnxruntime()
-        options = session_options(onnxruntime, max(1, self.threads // self.tiles_at_once))
-        return onnxruntime.InferenceSession(self.path, sess_options=options, providers=[CPU_PROVIDER])
+        """The network in a session of threads / tiles_at_once threads, made once (the first tiles ask for it
+        at the same time). Tiles side by side never wait for each other, where one tile on all threads
+        waits for the slowest thread at every layer (README, Speed); their cells are the same bit for bit
+        (onnxruntime splits no sum over threads)."""
+        with self._making:
+            if self._side is None:
+                onnxruntime = _import_onnxruntime()
+                options = session_options(onnxruntime, max(1, self.threads // self.tiles_at_once))
+                self._side = onnxruntime.InferenceSession(self.path, sess_options=options, providers=[CPU_PROVIDER])
+            return self._side
 
     def run(self, batch, side_by_side=False):
         """Shade a float32 batch N x 1 x H x W; returns N x 1 x (H - 2b) x (W - 2b). `side_by_side`: one of
         tiles_at_once calls made at the same time from as many threads."""
-        session = self._side_by_side if side_by_side and self.tiles_at_once > 1 else self.session
+        session = self._side_by_side() if side_by_side and self.tiles_at_once > 1 else self.session
         return session.run(None, {self._input: batch})[0]
 
 
