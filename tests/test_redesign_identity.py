@@ -1,7 +1,9 @@
 """Byte for byte as at commit BASE: the same runs, shaded with this tree and with the tree of BASE,
 give the same files, so that a change of the code's shape (the redesign of the core, issue 17) or a
-faster path changes no pixel. BASE moves only where the pixels change on purpose: last at the
-lattice anchored at the area in whole poolings (BLEND rounded up, the scan of the DEM's own cells).
+faster path changes no pixel. BASE moves only where the pixels change on purpose: at the lattice
+anchored at the area in whole poolings (8a07b59: BLEND rounded up, the scan of the DEM's own cells),
+then at the faster paths of issue 18 (145a861: the tone controls in float32 move a cell in 90,000 by
+one grey level; tests/test_speed_paths.py holds them within one level of 8a07b59).
 
 Both trees shade with this tree's models, so the comparison stays meaningful when a new network is
 shipped; the old tree is unpacked from git into a temporary folder. Through the core (every DEM of
@@ -21,7 +23,7 @@ from osgeo import gdal, ogr, osr
 from qgis_run import shade as qgis_shade
 from rasters import DEMS, ROOT
 
-BASE = "8a07b59"   # tiles in whole poolings, anchored at the area (before: 12b2c96, the core before its split)
+BASE = "145a861"   # the faster paths (before: 8a07b59, tiles in whole poolings; 12b2c96, the core before its split)
 CROP = 300
 NETWORK = os.path.join(ROOT, "models", "neural_swisstopo_smr100.onnx")
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
