@@ -10,7 +10,6 @@ task costs only that task: the scheduler gives it to another worker, which write
 import contextlib
 import functools
 import logging
-import math
 import os
 import resource
 import time
@@ -19,14 +18,14 @@ import uuid
 from dask.distributed import Client, LocalCluster, as_completed, get_worker
 from osgeo import gdal
 
-from relief_shading_plugin.core import SHELL, WINDOW, Window, cut, load_model, naming, scan_block, shade_area
+from relief_shading_plugin.core import (SHELL, Window, cut, gdal_exceptions, lattice_blocks, load_model, naming,
+                                        scan_block, shade_area)
 
-# Output cells per side of a block, by default. A tile at a block's edge is shaded by both blocks: on a
-# large raster the network does x1.28 the work of one process at 8192-cell blocks, x1.12 at 16384 (with
-# 1280-cell tiles). So blocks are large, at least SMALLEST_BLOCK, and up to LARGEST_BLOCK as long as each
-# worker gets BLOCKS_PER_WORKER blocks (all stay busy to the end); in whole windows of the core.
-SMALLEST_BLOCK, LARGEST_BLOCK = 8192, 16384
-BLOCKS_PER_WORKER = 3
+from .cog import make_square, overview_count, squares
+
+# By default the blocks follow the tile lattice (core.lattice_blocks): as few tiles shaded twice as keep
+# every worker busy. --block-size cuts square blocks instead, and the scan in blocks of that size too.
+SCAN_BLOCK = 4096    # cells a side of the scan's blocks: where a block of the shading finds no data
 RETRIES = 2          # a task that fails (e.g. a network read) runs again, on any worker
 GDAL_CACHE = 128 * 2 ** 20   # bytes of GDAL's block cache in a worker, whatever the computer's memory
 
@@ -73,14 +72,16 @@ def _shade_task(plan, area, path, device):
             "worker": get_worker().address, "peak_rss_mb": _peak_rss_mb()}
 
 
-def default_block(height, width, workers):
-    """The default side of the blocks of a raster of height x width cells on `workers` workers."""
-    even = math.sqrt(height * width / (BLOCKS_PER_WORKER * workers)) // WINDOW * WINDOW
-    return int(min(LARGEST_BLOCK, max(SMALLEST_BLOCK, even)))
+def _square_task(square, parts, whole, overviews, folder, *blocks):
+    """A square's overviews, once the blocks it reads (`blocks`, their results) are shaded."""
+    gdal.SetCacheMax(GDAL_CACHE)
+    with gdal_exceptions():
+        made = make_square(square, parts, whole, overviews, folder)
+    return dict(made, worker=get_worker().address, peak_rss_mb=_peak_rss_mb())
 
 
 class ClusterRun(contextlib.ExitStack):
-    """Runs a plan's tasks in blocks of `block_size` cells a side (None: default_block) on the cluster
+    """Runs a plan's tasks in blocks of `block_size` cells a side (None: along the tile lattice) on the cluster
     that connect(workers, scheduler) reaches, the network on each worker's `device` (core.model.DEVICES),
     telling `report`. It connects at its first task, so that the checks of planning come first, and lets
     go of the cluster at the end of its `with` block."""
@@ -95,13 +96,14 @@ class ClusterRun(contextlib.ExitStack):
     def client(self):
         return self.enter_context(connect(*self.where))
 
-    def _gather(self, name, function, arguments, cells):
-        """Submit function(*argument) for each, largest first; yield (argument, result) as they finish,
-        with progress by cells. Every task is cancelled if one fails or the run is interrupted."""
-        futures = {self.client.submit(function, *args, key=f"neural-hillshade-{name}-{self.run}-{index}",
-                                      retries=RETRIES, priority=-index): args
-                   for index, args in enumerate(sorted(arguments, key=cells, reverse=True))}
-        total, done = sum(map(cells, arguments)), 0
+    def _submit(self, name, function, index, args, dependencies=(), priority=0):
+        return self.client.submit(function, *args, *dependencies, key=f"neural-hillshade-{name}-{self.run}-{index}",
+                                  retries=RETRIES, priority=priority)
+
+    def _gather(self, futures, cells):
+        """Yield (arguments, result) of each future of {future: arguments} as it finishes, with progress by
+        cells(arguments). Every task is cancelled if one fails or the run is interrupted."""
+        total, done = sum(map(cells, futures.values())) or 1, 0
         try:
             for future in as_completed(futures):
                 args = futures[future]
@@ -123,11 +125,14 @@ class ClusterRun(contextlib.ExitStack):
     def scan(self, source, band, height, width):
         """The plan's scan of the raster at `source`, block by block on the workers."""
         workers = self.workers()
-        self.scan_block = self.block_size or default_block(height, width, workers)
+        self.scan_block = self.block_size or SCAN_BLOCK
         self.report.info(f"Scanning the elevations on {_count(workers, 'worker')}.")
         started = time.perf_counter()
-        areas = [(source, band, area) for area in cut(Window(0, 0, height, width), self.scan_block)]
-        parts = {args[2]: result for args, result in self._gather("scan", _scan_task, areas, lambda a: a[2].size)}
+        areas = sorted(((source, band, area) for area in cut(Window(0, 0, height, width), self.scan_block)),
+                       key=lambda args: args[2].size, reverse=True)
+        futures = {self._submit("scan", _scan_task, index, args, priority=-index): args
+                   for index, args in enumerate(areas)}
+        parts = {args[2]: result for args, result in self._gather(futures, lambda args: args[2].size)}
         self.empty = {(area.row, area.col) for area, (_, _, missing) in parts.items() if missing == area.size}
         self.report.info(f"Scanned {height * width:,} cells in {time.perf_counter() - started:.1f} s.")
         return (min(p[0] for p in parts.values()), max(p[1] for p in parts.values()),
@@ -140,27 +145,54 @@ class ClusterRun(contextlib.ExitStack):
                    for row in range(block.row // step * step, block.row + block.height, step)
                    for col in range(block.col // step * step, block.col + block.width, step))
 
+    def _blocks(self, plan, workers):
+        """The blocks of the plan's area, and the words that describe them."""
+        if self.block_size:
+            return cut(plan.area, self.block_size), f"of up to {self.block_size} x {self.block_size} cells"
+        blocks, tiles = lattice_blocks(plan, workers)
+        shaded = sum(map(len, tiles))
+        return blocks, (f"along the tile lattice, up to {max(b.height for b in blocks)} x "
+                        f"{max(b.width for b in blocks)} cells ({shaded} tiles where one process shades "
+                        f"{plan.tile_count}: x{shaded / max(plan.tile_count, 1):.3f})")
+
     def shade(self, plan, folder):
-        """Shade the plan's area, in blocks from its corner, into GeoTIFFs in `folder`; returns [(block,
-        file)] in grid order. A block without data is left out: its cells are nodata however they shade."""
+        """Shade the plan's area in blocks into GeoTIFFs in `folder`, and the overviews of the COG in squares
+        as soon as the blocks they read are shaded. Returns ([(block, file)] in grid order, [(square, its
+        overviews: cog.make_square)]). A block without data is left out: its cells are nodata however they
+        shade."""
         workers, area = self.workers(), plan.area
-        size = self.block_size or default_block(area.height, area.width, workers)
-        blocks = cut(area, size)
+        blocks, described = self._blocks(plan, workers)
         # an extent wholly without data still makes one block: the mosaic takes its band from the blocks
         areas = [block for block in blocks if not self._without_data(block)] or blocks[:1]
         empty = len(blocks) - len(areas)
-        self.report.info(f"Shading {_count(len(areas), 'block')} of up to {size} x {size} "
-                         f"cells on {_count(workers, 'worker')}"
+        self.report.info(f"Shading {_count(len(areas), 'block')} {described} on {_count(workers, 'worker')}"
                          + (f" ({_count(empty, 'block')} without data left empty)." if empty else "."))
-        tasks = [(plan, area, os.path.join(folder, f"block_{area.row}_{area.col}.tif"), self.device) for area in areas]
-        started, tiles, peak = time.perf_counter(), 0, {}
-        for _, result in self._gather("block", _shade_task, tasks, lambda args: args[1].size):
-            if not peak:
+        shaded = [(block, os.path.join(folder, f"block_{block.row}_{block.col}.tif")) for block in areas]
+        order = sorted(range(len(shaded)), key=lambda index: shaded[index][0].size, reverse=True)
+        futures = {self._submit("block", _shade_task, rank, (plan, shaded[index][0], shaded[index][1], self.device),
+                                priority=-rank): ("block", shaded[index][0]) for rank, index in enumerate(order)}
+        block_futures = {block: future for future, (_, block) in futures.items()}
+        parts = [(block.shifted(-area.row, -area.col), path) for block, path in shaded]
+        overviews = overview_count(area.height, area.width)
+        for index, (square, meeting, whole) in enumerate(squares(area.height, area.width, parts)):
+            needed = [block_futures[part.shifted(area.row, area.col)] for part, _ in meeting]
+            # after every block: a square waits for its blocks, and the blocks go first where workers are free
+            futures[self._submit("overviews", _square_task, index, (square, meeting, whole, overviews, folder),
+                                 needed, priority=-len(order) - index)] = ("square", square)
+        started, tiles, peak, made, last_block = time.perf_counter(), 0, {}, [], None
+        cells = {"block": lambda block: block.size, "square": lambda square: 0}
+        for (kind, window), result in self._gather(futures, lambda args: cells[args[0]](args[1])):
+            peak[result["worker"]] = max(peak.get(result["worker"], 0), result["peak_rss_mb"])
+            if kind == "square":
+                made.append((window, result))
+                continue
+            if last_block is None:
                 self.report.info(f"The first block took {result['seconds']:.1f} s on a worker.")
             tiles += result["tiles"]
-            peak[result["worker"]] = max(peak.get(result["worker"], 0), result["peak_rss_mb"])
+            last_block = time.perf_counter() - started
         self.report.info(f"Shaded {tiles} tiles ({tiles * plan.tiles.input_size ** 2:,} cells computed) in "
-                         f"{_count(len(areas), 'block')} in {time.perf_counter() - started:.1f} s (one process shades "
-                         f"{plan.tile_count}: each block shades the tiles at its edges too); peak memory of a worker "
-                         f"{max(peak.values()):.0f} MB.")
-        return [(area, path) for _, area, path, _ in tasks]
+                         f"{_count(len(areas), 'block')} in {last_block:.1f} s (one process shades "
+                         f"{plan.tile_count}: x{tiles / max(plan.tile_count, 1):.3f}), the overviews in "
+                         f"{_count(len(made), 'square')} by {time.perf_counter() - started:.1f} s; peak memory of a "
+                         f"worker {max(peak.values()):.0f} MB.")
+        return shaded, made

@@ -12,7 +12,7 @@ from relief_shading_plugin.core import (DEFAULT_MODEL, PARAMETERS, SHELL, Report
                                         choose_model, gdal_exceptions, naming, plan_run, shade_dem,
                                         shipped_models)
 
-from .cog import mosaic, write_cog
+from .cog import assemble, mosaic, write_here
 
 PROG = "neural-hillshade"
 BAD_INPUT, FAILED, CANCELLED = 2, 1, 130
@@ -118,10 +118,10 @@ def parser():
                        "core each (a local Dask cluster)")
     where.add_argument("--scheduler", type=_address, metavar="tcp://HOST:PORT", help="shade on the workers of a "
                        "running Dask cluster (started with dask scheduler and dask worker)")
-    cluster.add_argument("--block-size", type=_count(1), metavar="CELLS", help="cells per side of the blocks "
-                         "that the workers shade one at a time; larger blocks waste less at their edges, smaller "
-                         "ones spread better over the workers (default: up to 16384, at least three blocks per "
-                         "worker)")
+    cluster.add_argument("--block-size", type=_count(1), metavar="CELLS", help="cells per side of square blocks "
+                         "for the workers to shade one at a time (default: blocks along the tile lattice, as few "
+                         "and as large as keep every worker busy, so that few tiles at their edges are shaded "
+                         "twice; sides on 256 cells let the COG take the blocks' tiles as they are)")
     return p
 
 
@@ -214,12 +214,18 @@ def shade(args, report):
                 from .cluster import ClusterRun   # dask only where a cluster is asked for
                 with ClusterRun(args.block_size, report, args.device, args.workers, args.scheduler) as run:
                     plan = plan_run(dem, output, model, _options(args), report, folder, scan=run.scan)
-                    source = mosaic(plan, run.shade(plan, folder), os.path.join(folder, "blocks.vrt"))
+                    blocks, made = run.shade(plan, folder)
+                reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
+                parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
             else:
-                source = shade_dem(dem, output, model, _options(args), report, folder).path
-            report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews).")
+                shading = shade_dem(dem, output, model, _options(args), report, folder).path
+            report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews), its tiles copied as "
+                        "they were shaded.")
             writing = time.perf_counter()
-            write_cog(source, output, os.path.join(folder, "cog.tif"), report.progress)
+            if args.workers or args.scheduler:
+                assemble(reference, parts, made, output, folder, report.progress)
+            else:
+                write_here(shading, output, folder, report.progress)
     finally:
         _remove(folder)
     report.info(f"Done in {time.perf_counter() - started:.1f} s, the Cloud-Optimized GeoTIFF in "

@@ -6,8 +6,9 @@ Builds a SIZE x SIZE DEM from real terrain (../shared/data/dems, resampled), sha
 qgis_process (start-up included) and from the core in each mode, runs gdaldem hillshade on it,
 and shades a LARGE x LARGE DEM (a VRT, read window by window) for memory. Then the command line
 on local Dask workers (one core each): SIZE x SIZE on 1 worker in one block (the throughput of a
-core), and LARGE x LARGE on 1 and 2 workers in the default blocks; their stages (scan, shading,
-COG), tiles and the peak RSS of a worker come from the command's own lines. Each case runs in its
+core), and LARGE x LARGE in one process (no Dask, all cores) and on 1 and 2 workers in the default
+blocks (along the tile lattice); their stages (scan, shading, COG), tiles and the peak RSS of a
+worker come from the command's own lines. Each case runs in its
 own process; its peak RSS comes from the kernel. Prints a table and writes out/bench.json.
 """
 import argparse
@@ -92,12 +93,14 @@ CLI_LINES = {"scan_s": r"Scanned [\d,]+ cells in ([\d.]+) s", "tiles": r"Shaded 
 
 def cli_case(dem, model, workers, block=None):
     command = os.path.join(os.path.dirname(sys.executable), "neural-hillshade")
-    return [command, "--model-file", model, "--workers", str(workers), *(["--block-size", str(block)] if block else []),
+    return [command, "--model-file", model, *(["--workers", str(workers)] if workers else []),
+            *(["--block-size", str(block)] if block else []),
             dem, os.path.join(OUT, "cli.tif")]
 
 
 def cli_stages(stdout):
-    return {name: float(re.search(pattern, stdout).group(1).replace(",", "")) for name, pattern in CLI_LINES.items()}
+    found = {name: re.search(pattern, stdout) for name, pattern in CLI_LINES.items()}
+    return {name: float(match.group(1).replace(",", "")) for name, match in found.items() if match}
 
 
 def gdaldem_case(dem):
@@ -147,8 +150,9 @@ def main():
                      "seconds": seconds, "peak_rss_mb": rss, "runs": [seconds]})
     cluster = [(f"cli, {args.size} x {args.size}, 1 local worker, one block", dem, args.size, 1, args.size)]
     if args.large:
-        cluster += [(f"cli, {args.large} x {args.large} VRT, {workers} local worker{'s' * (workers > 1)}", large,
-                     args.large, workers, None) for workers in (1, 2)]
+        cluster += [(f"cli, {args.large} x {args.large} VRT, " + (f"{workers} local worker{'s' * (workers > 1)}"
+                                                                  if workers else "one process (no Dask)"),
+                     large, args.large, workers, None) for workers in (None, 1, 2)]
     for name, source, size, workers, block in cluster:
         seconds, rss, stdout = measure(cli_case(source, model, workers, block))
         rows.append({"mode": name, "cells": size ** 2, "seconds": seconds, "peak_rss_mb": rss, "runs": [seconds],
@@ -164,10 +168,15 @@ def main():
     print(f"\n{'on local workers':56s}{'scan s':>8s}{'shade s':>9s}{'COG s':>7s}{'blocks':>7s}{'tiles':>7s}"
           f"{'Mcomputed/s/core':>18s}{'worker RSS MB':>15s}")
     for row in rows:
-        if "workers" in row:
+        if row.get("workers"):
             rate = row["computed_cells"] / row["shade_s"] / row["workers"] / 1e6
             print(f"{row['mode']:56s}{row['scan_s']:8.1f}{row['shade_s']:9.1f}{row['cog_s']:7.1f}{row['blocks']:7.0f}"
                   f"{row['tiles']:7.0f}{rate:18.2f}{row['worker_peak_rss_mb']:15.0f}")
+    if args.large:   # the cluster's target: two one-core workers at least 0.95 x one process on both cores
+        one, two = (next(r for r in rows if r["mode"].startswith(f"cli, {args.large}") and r.get("workers") == w)
+                    for w in (None, 2))
+        print(f"\n{args.large} x {args.large}: 2 local workers shade at {one['seconds'] / two['seconds']:.2f} x the "
+              f"throughput of one process (the command, COG included)")
     machine = {"date": time.strftime("%Y-%m-%d"), "cpu": platform.processor() or platform.machine(),
                "cores": os.cpu_count(), "python": platform.python_version(), "model": os.path.basename(model),
                "repeat": args.repeat}

@@ -221,14 +221,15 @@ def test_an_interrupted_run_leaves_nothing(piece, out_dir, sign):
     assert not (out_dir / "out.tif").exists()
 
 
-def test_ctrl_c_stops_gdal_writing_the_cog(piece, tmp_path):
-    """GDAL's progress callback cannot raise: the signal stops it there, and then the run is cancelled."""
-    from neural_hillshade_cli.cog import write_cog
-    output, partial = tmp_path / "out.tif", tmp_path / "partial.tif"
+def test_ctrl_c_stops_writing_the_cog(piece, tmp_path):
+    """Ctrl-C while the COG's tiles are copied stops the copy: no OUTPUT, and the partial file stays in the
+    run's folder, which the command removes."""
+    from neural_hillshade_cli.cog import write_here
+    shading, output = tmp_path / "shading.tif", tmp_path / "out.tif"
+    shade_dem(piece, str(shading), LAMBERT)
     with pytest.raises(KeyboardInterrupt):
-        write_cog(piece, str(output), str(partial), lambda fraction: os.kill(os.getpid(), signal.SIGINT))
-    assert not output.exists()
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        write_here(str(shading), str(output), str(tmp_path), lambda fraction: os.kill(os.getpid(), signal.SIGINT))
+    assert not output.exists() and (tmp_path / "cog.tif").exists()
 
 
 def test_an_existing_output_is_replaced_whole(piece, out_dir):

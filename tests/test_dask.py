@@ -5,6 +5,7 @@ import functools
 import http.server
 import io
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 from osgeo import gdal
 
-from relief_shading_plugin.core import ShadeOptions, shade_dem
+from relief_shading_plugin.core import Report, ShadeOptions, lattice_blocks, plan_run, shade_dem
 from test_cli import COMMAND, LAMBERT, assert_same_shading, cli
 
 DASK = os.path.join(os.path.dirname(sys.executable), "dask")
@@ -224,12 +225,33 @@ def test_the_result_does_not_depend_on_the_block_size(cluster, terrain, tmp_path
     assert_same_shading(tmp_path / "shading150.tif", core(piece, tmp_path, azimuth=200.0))
 
 
-def test_default_blocks_are_large_yet_keep_every_worker_busy():
-    from neural_hillshade_cli.cluster import default_block
-    assert default_block(20000, 20000, 2) == 8192   # 9 blocks for 2 workers
-    assert default_block(20000, 20000, 1) == 11264
-    assert default_block(400_000, 400_000, 100) == 16384   # the largest: few tiles shaded twice
-    assert default_block(600, 900, 2) == 8192   # the smallest: a small raster is one block
+def test_blocks_along_the_lattice_shade_few_tiles_twice(cluster, terrain, tmp_path):
+    """Without --block-size the blocks follow the tile lattice: 2 blocks for 2 workers, which shade one row
+    of tiles twice, and the COG is the core's."""
+    options = {"tile_size": 256}
+    reference = core(terrain, tmp_path, **options)
+    output = tmp_path / "out" / "shading.tif"
+    output.parent.mkdir()
+    done = cli("--model-file", LAMBERT, "--tile-size", "256", "--scheduler", cluster.address, terrain, output)
+    assert done.returncode == 0, done.stderr
+    shaded, one = map(int, re.search(r"Shaded (\d+) tiles .*one process shades (\d+)", done.stdout).groups())
+    assert "Shading 2 blocks along the tile lattice" in done.stdout and one < shaded <= 1.1 * one, done.stdout
+    assert_same_shading(output, reference)
+
+
+def test_lattice_blocks_cover_the_area_once_with_seams_on_the_cogs_tiles(terrain, tmp_path):
+    from neural_hillshade_cli.cog import TILE
+    plan = plan_run(terrain, str(tmp_path / "x.tif"), LAMBERT, ShadeOptions(tile_size=256, azimuth=250.0), Report(),
+                    str(tmp_path))
+    for workers in (1, 2, 3, 8):
+        blocks, tiles = lattice_blocks(plan, workers)
+        cells = np.zeros((plan.area.height, plan.area.width), int)
+        for block in blocks:
+            cells[block.row:block.row + block.height, block.col:block.col + block.width] += 1
+            assert block.row % TILE == 0 and block.col % TILE == 0
+        assert (cells == 1).all() and len(blocks) >= workers
+        assert set().union(*tiles) == {t for _, _, needed in plan.windows_of(plan.area) for t in needed}
+    assert len(lattice_blocks(plan, 1)[0]) == 1, "one worker shades the area in one block: no tile twice"
 
 
 class _RangeHandler(http.server.SimpleHTTPRequestHandler):

@@ -15,6 +15,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 
+from .blocking import lattice_blocks
 from .blocks import write_shading
 from .cache import ShadingCache
 from .errors import Cancelled, ShadingError
@@ -27,7 +28,7 @@ from .windows import Window, cut
 
 __all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
            "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut", "gdal_exceptions",
-           "load_model", "named", "naming", "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
+           "lattice_blocks", "load_model", "named", "naming", "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
 
 
 class Report:
