@@ -1,11 +1,13 @@
 """Shading on a Dask cluster: the only module of Neural Hillshade that imports dask.
 
 The plan is made once, by this process; its one scan of the elevations runs as tasks over blocks
-of the raster. The output grid is then split into blocks of windows on the plan's global tile
-lattice, and each task shades one block with the core (shade_area): it opens the DEM itself,
-reads only the cells its tiles need and writes the block as a GeoTIFF into the run's folder beside
-OUTPUT, which every worker must reach (one file system, shared). A worker lost in the middle of a
-task costs only that task: the scheduler gives it to another worker, which writes the same block.
+of the raster. The area is then cut into blocks along the plan's tile lattice (core.lattice_blocks:
+few tiles shaded by two blocks), and each task shades one block with the core (shade_area): it opens
+the DEM itself, reads only the cells its tiles need and writes the block as a GeoTIFF into the run's
+folder beside OUTPUT, which every worker must reach (one file system, shared). The COG's overviews
+are tasks too, a square each, run as soon as the blocks they read are shaded (cog.make_square). A
+worker lost in the middle of a task costs only that task: the scheduler gives it to another worker,
+which writes the same block.
 """
 import contextlib
 import functools

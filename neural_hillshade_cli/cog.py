@@ -25,6 +25,7 @@ from .tiff import STRUCTURE, read_ifds, tile_spans, write_cog
 TILE = 256              # cells a side of the COG's tiles: those of the core's GeoTIFF
 SQUARE_LEVELS = 4       # overviews a square makes (at most 4: its sums are of 16 bits)
 SQUARE = TILE << SQUARE_LEVELS   # so that each overview of a square starts on a tile
+THREADS = 8             # squares made at once in one process (a square holds about 100 MB)
 LARGEST_OVERVIEW = 512  # overviews halve the raster until it fits in this many cells a side
 PART_OPTIONS = ["TILED=YES", f"BLOCKXSIZE={TILE}", f"BLOCKYSIZE={TILE}", "COMPRESS=DEFLATE", "ZLEVEL=1",
                 "PREDICTOR=2", "BIGTIFF=IF_SAFER"]
@@ -218,7 +219,7 @@ def write_here(shading, output, folder, progress):
     planned, overviews = squares(source.RasterYSize, source.RasterXSize, parts), \
         overview_count(source.RasterYSize, source.RasterXSize)
     source = None
-    with ThreadPoolExecutor(os.cpu_count()) as pool:
+    with ThreadPoolExecutor(min(os.cpu_count() or 1, THREADS)) as pool:
         made = list(pool.map(lambda plan: (plan[0], make_square(*plan, overviews, folder)), planned))
     assemble(shading, parts, made, output, folder, progress)
 

@@ -1,5 +1,6 @@
 """The command `neural-hillshade DEM OUTPUT`: options, messages, exit status, and the run."""
 import argparse
+import functools
 import os
 import re
 import shutil
@@ -217,15 +218,14 @@ def shade(args, report):
                     blocks, made = run.shade(plan, folder)
                 reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
                 parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
+                write = functools.partial(assemble, reference, parts, made)
             else:
-                shading = shade_dem(dem, output, model, _options(args), report, folder).path
+                write = functools.partial(write_here, shade_dem(dem, output, model, _options(args), report,
+                                                                folder).path)
             report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews), its tiles copied as "
                         "they were shaded.")
             writing = time.perf_counter()
-            if args.workers or args.scheduler:
-                assemble(reference, parts, made, output, folder, report.progress)
-            else:
-                write_here(shading, output, folder, report.progress)
+            write(output, folder, report.progress)
     finally:
         _remove(folder)
     report.info(f"Done in {time.perf_counter() - started:.1f} s, the Cloud-Optimized GeoTIFF in "

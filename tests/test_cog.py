@@ -41,10 +41,14 @@ def values():
 
 
 def _means(values, level):
-    """The overview cells at `level`: the rounded mean of the cells with data under each."""
-    sums, counts = values.astype(np.int64), (values > 0).astype(np.int64)
-    for _ in range(level):
-        sums, counts = cog._halve(sums, counts)
+    """The overview cells at `level`: the rounded mean of the cells with data under each (2^level cells
+    a side, fewer at the right and bottom edges)."""
+    side = 2 ** level
+    rows, cols = -(-values.shape[0] // side), -(-values.shape[1] // side)
+    padded = np.zeros((rows * side, cols * side), np.int64)
+    padded[:values.shape[0], :values.shape[1]] = values
+    sums = padded.reshape(rows, side, cols, side).sum(axis=(1, 3))
+    counts = (padded > 0).reshape(rows, side, cols, side).sum(axis=(1, 3))
     return np.where(counts > 0, np.floor(sums / np.maximum(counts, 1) + 0.5), 0)
 
 
