@@ -4,6 +4,7 @@ also when a worker dies in the middle of the run."""
 import functools
 import http.server
 import io
+import itertools
 import os
 import re
 import signal
@@ -252,6 +253,23 @@ def test_lattice_blocks_cover_the_area_once_with_seams_on_the_cogs_tiles(terrain
         assert (cells == 1).all() and len(blocks) >= workers
         assert set().union(*tiles) == {t for _, _, needed in plan.windows_of(plan.area) for t in needed}
     assert len(lattice_blocks(plan, 1)[0]) == 1, "one worker shades the area in one block: no tile twice"
+
+
+@pytest.mark.parametrize("workers", [2, 3, 4])
+def test_a_seam_crosses_one_line_of_tiles(terrain, tmp_path, workers):
+    """Light from the model's own azimuth: the lattice is the grid, and two blocks side by side share
+    only the column (or row) of tiles their seam runs through, never the two tiles of an overlap (wide
+    here: a blend of 112 cells in tiles of 512, where the seam in the middle, on the COG's tiles, would
+    run through one)."""
+    plan = plan_run(terrain, str(tmp_path / "x.tif"), LAMBERT, ShadeOptions(tile_size=512, blend=112), Report(),
+                    str(tmp_path))
+    blocks, tiles = lattice_blocks(plan, workers)
+    assert plan.rotation.identity and len(blocks) >= 2
+    for (a, tiles_a), (b, tiles_b) in itertools.combinations(zip(blocks, tiles), 2):
+        if a.row == b.row and a.height == b.height and a.col + a.width == b.col:     # side by side
+            assert len({tx for _, tx in tiles_a & tiles_b}) == 1, (a, b)
+        if a.col == b.col and a.width == b.width and a.row + a.height == b.row:     # one above the other
+            assert len({ty for ty, _ in tiles_a & tiles_b}) == 1, (a, b)
 
 
 class _RangeHandler(http.server.SimpleHTTPRequestHandler):
