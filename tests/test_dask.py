@@ -240,6 +240,20 @@ def test_blocks_along_the_lattice_shade_few_tiles_twice(cluster, terrain, tmp_pa
     assert_same_shading(output, reference)
 
 
+def test_an_extent_on_the_cluster(cluster, terrain, tmp_path):
+    """The blocks along the lattice of an extent that starts inside the raster, and their COG: the core's."""
+    x0, dx, _, y0, _, dy = gdal.Open(terrain).GetGeoTransform()
+    extent = (x0 + 150 * dx, y0 + 800 * dy, x0 + 1450 * dx, y0 + 100 * dy)   # 1300 x 700 cells from (100, 150)
+    reference = core(terrain, tmp_path, azimuth=200.0, extent=extent)
+    output = tmp_path / "out" / "shading.tif"
+    output.parent.mkdir()
+    done = cli("--model-file", LAMBERT, "--azimuth", "200", "--extent", *extent, "--scheduler", cluster.address,
+               terrain, output)
+    assert done.returncode == 0, done.stderr
+    assert "Shading 2 blocks along the tile lattice" in done.stdout
+    assert_same_shading(output, reference)
+
+
 def test_lattice_blocks_cover_the_area_once_with_seams_on_the_cogs_tiles(terrain, tmp_path):
     from neural_hillshade_cli.cog import TILE
     plan = plan_run(terrain, str(tmp_path / "x.tif"), LAMBERT, ShadeOptions(tile_size=256, azimuth=250.0), Report(),
