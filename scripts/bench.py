@@ -8,8 +8,8 @@ and shades a LARGE x LARGE DEM (a VRT, read window by window) for memory. Then t
 on local Dask workers (one core each): SIZE x SIZE on 1 worker in one block (the throughput of a
 core), and LARGE x LARGE in one process (no Dask, all cores) and on 1 and 2 workers in the default
 blocks (along the tile lattice); their stages (scan, shading, COG), tiles and the peak RSS of a
-worker come from the command's own lines. Each case runs in its
-own process; its peak RSS comes from the kernel. Prints a table and writes out/bench.json.
+worker come from the command's own lines. Each case runs in its own process; its peak RSS comes
+from the kernel. Prints a table and writes out/bench.json.
 """
 import argparse
 import json
