@@ -7,8 +7,9 @@ Builds a SIZE x SIZE DEM from real terrain (../shared/data/dems, resampled), sha
 qgis_process (start-up included) and from the core in each mode, runs gdaldem hillshade on it,
 and shades a LARGE x LARGE DEM (a VRT, read window by window) for memory. Then the command line
 on local Dask workers (one core each): SIZE x SIZE on 1 worker in one block (the throughput of a
-core), and LARGE x LARGE on 1 and 2 workers in the default blocks; their stages (scan, shading,
-COG), tiles and the peak RSS of a worker come from the command's own lines. Each case runs in its
+core), and LARGE x LARGE in one process (no Dask, all cores) and on 1 and 2 workers in the default
+blocks (along the tile lattice); their stages (scan, shading, COG), tiles and the peak RSS of a
+worker come from the command's own lines. Each case runs in its
 own process; its peak RSS comes from the kernel; the SIZE x SIZE cases run in rounds (each case once
 per round), so that a busy minute of this shared machine slows them alike. With --baseline, the core
 and the models of that commit shade too, in the same rounds (before and after a change). Prints a
@@ -109,12 +110,13 @@ CLI_LINES = {"scan_s": r"Scanned [\d,]+ cells in ([\d.]+) s", "tiles": r"Shaded 
 
 def cli_case(dem, model, workers, block=None):
     command = os.path.join(os.path.dirname(sys.executable), "neural-hillshade")
-    return [command, "--model-file", model, "--workers", str(workers), *(["--block-size", str(block)] if block else []),
-            dem, os.path.join(OUT, "cli.tif")]
+    return [command, "--model-file", model, *(["--workers", str(workers)] if workers else []),
+            *(["--block-size", str(block)] if block else []), dem, os.path.join(OUT, "cli.tif")]
 
 
 def cli_stages(stdout):
-    return {name: float(re.search(pattern, stdout).group(1).replace(",", "")) for name, pattern in CLI_LINES.items()}
+    found = {name: re.search(pattern, stdout) for name, pattern in CLI_LINES.items()}
+    return {name: float(match.group(1).replace(",", "")) for name, match in found.items() if match}
 
 
 def gdaldem_case(dem):
@@ -174,8 +176,9 @@ def cluster_rows(dem, model, size, large):
     """The command line on local workers, with its stages from its own lines."""
     cluster = [(f"cli, {size} x {size}, 1 local worker, one block", dem, size, 1, size)]
     if large:
-        cluster += [(f"cli, {large} x {large} VRT, {workers} local worker{'s' * (workers > 1)}",
-                     bench_dem(large, vrt=True), large, workers, None) for workers in (1, 2)]
+        cluster += [(f"cli, {large} x {large} VRT, " + (f"{workers} local worker{'s' * (workers > 1)}"
+                                                         if workers else "one process (no Dask)"),
+                     bench_dem(large, vrt=True), large, workers, None) for workers in (None, 1, 2)]
     rows = []
     for name, source, cells, workers, block in cluster:
         seconds, rss, stdout = measure(cli_case(source, model, workers, block))
@@ -198,7 +201,7 @@ def print_rows(rows):
         plain = seconds[toned[:-len(TONED)] + PLAIN]
         print(f"{toned[:-len(TONED)]}: the four tone controls add {100 * (seconds[toned] / plain - 1):.0f} % "
               "(target: 10 % at most)")
-    workers = [row for row in rows if "workers" in row]
+    workers = [row for row in rows if row.get("workers")]
     if workers:
         print(f"\n{'on local workers':56s}{'scan s':>8s}{'shade s':>9s}{'COG s':>7s}{'blocks':>7s}{'tiles':>7s}"
               f"{'Mcomputed/s/core':>18s}{'worker RSS MB':>15s}")
@@ -206,6 +209,11 @@ def print_rows(rows):
         rate = row["computed_cells"] / row["shade_s"] / row["workers"] / 1e6
         print(f"{row['mode']:56s}{row['scan_s']:8.1f}{row['shade_s']:9.1f}{row['cog_s']:7.1f}{row['blocks']:7.0f}"
               f"{row['tiles']:7.0f}{rate:18.2f}{row['worker_peak_rss_mb']:15.0f}")
+    large = [row for row in rows if row["mode"].startswith("cli, ") and "VRT" in row["mode"]]
+    one, two = (next((r for r in large if r.get("workers") == w), None) for w in (None, 2))
+    if one and two:   # the cluster's target: two one-core workers at least 0.95 x one process on both cores
+        print(f"\n{two['mode']}: {one['seconds'] / two['seconds']:.2f} x the throughput of one process (the "
+              "command, COG included)")
 
 
 def main():
