@@ -243,7 +243,7 @@ def test_blocks_along_the_lattice_shade_few_tiles_twice(cluster, terrain, tmp_pa
 def test_an_extent_on_the_cluster(cluster, terrain, tmp_path):
     """The blocks along the lattice of an extent that starts inside the raster, and their COG: the core's."""
     x0, dx, _, y0, _, dy = gdal.Open(terrain).GetGeoTransform()
-    extent = (x0 + 150 * dx, y0 + 800 * dy, x0 + 1450 * dx, y0 + 100 * dy)   # 1300 x 700 cells from (100, 150)
+    extent = (x0 + 50 * dx, y0 + 1050 * dy, x0 + 1950 * dx, y0 + 60 * dy)   # 1900 x 990 cells from (60, 50)
     reference = core(terrain, tmp_path, azimuth=200.0, extent=extent)
     output = tmp_path / "out" / "shading.tif"
     output.parent.mkdir()

@@ -3,7 +3,8 @@ give the same files, so that a change of the code's shape (the redesign of the c
 faster path changes no pixel. BASE moves only where the pixels change on purpose: at the lattice
 anchored at the area in whole poolings (8a07b59: BLEND rounded up, the scan of the DEM's own cells),
 then at the faster paths of issue 18 (145a861: the tone controls in float32 move a cell in 90,000 by
-one grey level; tests/test_speed_paths.py holds them within one level of 8a07b59).
+one grey level; tests/test_speed_paths.py holds them within one level of 8a07b59), then at the
+command line's COG put together from the blocks' tiles (7bc8f04: 256-cell tiles, overviews in squares).
 
 Both trees shade with this tree's models, so the comparison stays meaningful when a new network is
 shipped; the old tree is unpacked from git into a temporary folder. Through the core (every DEM of
@@ -23,7 +24,7 @@ from osgeo import gdal, ogr, osr
 from qgis_run import shade as qgis_shade
 from rasters import DEMS, ROOT
 
-BASE = "145a861"   # the faster paths (before: 8a07b59, tiles in whole poolings; 12b2c96, the core before its split)
+BASE = "7bc8f04"   # the COG from the blocks' tiles (before: 145a861, 8a07b59, 12b2c96; see above)
 CROP = 300
 NETWORK = os.path.join(ROOT, "models", "neural_swisstopo_smr100.onnx")
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
@@ -172,7 +173,7 @@ def _cli(tree, arguments):
     """The command line of `tree`, as its own process (a cluster's workers import that tree too)."""
     code = "import sys; from neural_hillshade_cli.main import main; sys.exit(main(sys.argv[1:]))"
     return subprocess.run([sys.executable, "-c", code, *arguments], capture_output=True, text=True, timeout=600,
-                          env=_env(tree))
+                          env=_env(tree), cwd=tree)   # python -c imports from its working folder first
 
 
 @pytest.mark.parametrize("where", [[], ["--workers", "2", "--block-size", "128"]], ids=["one-process", "cluster"])

@@ -1,3 +1,5 @@
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -80,7 +82,7 @@ def test_default_large_tiles_are_chosen_for_the_fewest_computed_cells(models, si
     options = ShadeOptions(azimuth=azimuth)
     info = load_model(models["identity"]).info
     rotation = Rotation(azimuth - info.light_azimuth, size, size,
-                        margin=pooling_blend(options.blend, info.tiles.border) + SAMPLING_MARGIN)
+                        margin=pooling_blend(info, options.blend) + SAMPLING_MARGIN)
     chosen = choose_tiles(info, options, rotation, Window(0, 0, size, size))
     raster = lattice_polygon(rotation, Window(0, 0, size, size))
     needed = {tile for window in windows(size, size, options.window)
@@ -102,7 +104,7 @@ def test_a_canvas_sized_area_costs_the_same_few_tiles_wherever_it_lies(models, a
     options = ShadeOptions(azimuth=azimuth)
     info = load_model(models["identity"]).info
     angle = azimuth - info.light_azimuth
-    margin = pooling_blend(options.blend, info.tiles.border) + SAMPLING_MARGIN + EXTENT_CONTEXT
+    margin = pooling_blend(info, options.blend) + SAMPLING_MARGIN + EXTENT_CONTEXT
     whole = Rotation(angle, 5000, 5000, margin=margin)
     on_raster = choose_tiles(info, options, whole, Window(0, 0, 5000, 5000))
     costs = set()
@@ -133,8 +135,8 @@ def test_a_tile_size_given_is_kept(models):
 def test_every_tile_pools_the_terrain_in_the_phase_of_the_whole_run(size, blend, row, col, height, width):
     """Tiles lie whole poolings (32 cells) apart, and an area's lattice moves with it by whole poolings: a
     tile's first input cell falls on the grid in the same phase (mod 32) for every tile of any area."""
-    border = 50
-    tiles = TileGeometry(size, size - 2 * border, pooling_blend(blend, border))
+    border, paper = 50, SimpleNamespace(tiles=TileGeometry(256, 156, 0))   # a model of the paper's tiles
+    tiles = TileGeometry(size, size - 2 * border, pooling_blend(paper, blend))
     assert tiles.step % 32 == 0 and blend <= tiles.blend < blend + 32
     area = Window(min(row, 5000 - height), min(col, 5000 - width), height, width)
     whole, part = (Rotation(0, 5000, 5000, margin=tiles.blend + SAMPLING_MARGIN, area=a) for a in (None, area))
@@ -143,3 +145,10 @@ def test_every_tile_pools_the_terrain_in_the_phase_of_the_whole_run(size, blend,
     assert len(first_input_cells) == 1
     u, v = part.to_lattice(area.row, area.col)
     assert u >= part.margin and v >= part.margin, "the area starts at least the margin into the lattice"
+
+
+def test_a_blend_rounded_up_beyond_half_the_tile_is_rounded_down():
+    paper = SimpleNamespace(tiles=TileGeometry(256, 156, 0))   # half the output tile: 78 cells
+    assert [pooling_blend(paper, blend) for blend in (0, 20, 28, 29, 60, 70, 78)] == [28, 28, 28, 60, 60, 60, 60]
+    with pytest.raises(ShadingError, match="half the output tile"):
+        pooling_blend(paper, 79)

@@ -29,22 +29,24 @@ def computed_cells(tiles, polygon):
     return len(tiles_for_window(tiles, polygon)) * tiles.input_size ** 2
 
 
-def pooling_blend(blend, border):
-    """The blending width from `blend` (BLEND) up at which neighbouring tiles lie a whole number of the
+def pooling_blend(info, blend):
+    """The blending width from `blend` (BLEND) at which neighbouring tiles lie a whole number of the
     network's poolings (SIZE_MULTIPLE cells) apart: every tile then pools every cell of the terrain in
     the same phase, so a cell shades alike in whichever tiles it falls (in other phases the network
     draws it up to 20 grey levels otherwise), and an extent shaded alone comes out as in the whole run.
     Tiles are multiples of SIZE_MULTIPLE, so the step between them, input - 2 border - blend, is one
-    where 2 border + blend is."""
-    return blend + (-(2 * border + blend)) % SIZE_MULTIPLE
+    where 2 border + blend is: rounded up, or down where up is more than half the model's output tile."""
+    TileGeometry(info.tiles.input_size, info.tiles.output_size, blend)   # BLEND itself fits the tiles
+    border, most = info.tiles.border, info.tiles.output_size // 2
+    up = blend + (-(2 * border + blend)) % SIZE_MULTIPLE
+    return up if up <= most else up - SIZE_MULTIPLE
 
 
 def choose_tiles(info, options, rotation, area):
     """Tile geometry: the model's own or the user's; where the model accepts any size, by default
     the large tile that computes the fewest cells for the whole area shaded (a Window of the grid;
     so never per window). The blending width is BLEND's, rounded up by pooling_blend."""
-    border = info.tiles.border
-    native = TileGeometry(info.tiles.input_size, info.tiles.output_size, pooling_blend(options.blend, border))
+    native = TileGeometry(info.tiles.input_size, info.tiles.output_size, pooling_blend(info, options.blend))
     if options.tile_size not in (None, native.input_size) and not info.dynamic_size:
         raise ShadingError(f"The model only accepts {native.input_size}-cell tiles, not {options.tile_size}.")
     if not info.dynamic_size:

@@ -210,7 +210,7 @@ def _lattice(info, options, azimuth, grid, area, report):
     """The light's rotation and the tiles, both fitted to the area shaded (a Window of the grid): the
     area starts far enough into the lattice that its edges need no neighbouring tile, and a preview or
     a view of the canvas needs only the tiles its own size needs."""
-    margin = pooling_blend(options.blend, info.tiles.border) + SAMPLING_MARGIN
+    margin = pooling_blend(info, options.blend) + SAMPLING_MARGIN
     if area.size < grid.width * grid.height:   # an extent's edges see the terrain beyond, as the whole run does
         margin += EXTENT_CONTEXT
     rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width, margin=margin, area=area)
