@@ -51,6 +51,15 @@ def preview_extent(size):
     return (x0, y0 - PREVIEW * CELL, x0 + PREVIEW * CELL, y0)
 
 
+def view_bench_options(description):
+    """The options of the benches of views (bench_views.py, bench_live_view.py); the output folder made."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--views", type=int, default=10)
+    parser.add_argument("--size", type=int, default=5000)
+    os.makedirs(OUT, exist_ok=True)
+    return parser.parse_args()
+
+
 def bench_dem(size, vrt=False):
     """Real hills and coast of Gabon resampled to size x size cells of 20 m, in UTM 32S."""
     path = os.path.join(OUT, f"dem{size}." + ("vrt" if vrt else "tif"))

@@ -7,11 +7,10 @@ was drawn (median of N; the first view of each zoom apart), and of that, until t
 
 Needs dist/neural_hillshade.zip (make package); writes out/bench/live_view/report.json.
 """
-import argparse
 import os
 import sys
 
-from bench import OUT, bench_dem
+from bench import OUT, bench_dem, view_bench_options
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tests", "gui"))
 from run_live_view import run_live_view  # noqa: E402
@@ -28,11 +27,7 @@ def rows(report):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--views", type=int, default=10)
-    parser.add_argument("--size", type=int, default=5000)
-    options = parser.parse_args()
-    os.makedirs(OUT, exist_ok=True)
+    options = view_bench_options(__doc__.split("\n\n")[0])
     done, report = run_live_view(os.path.join(OUT, "live_view"), bench_dem(options.size), bench=True,
                                  views=options.views, timeout=1200)
     if report is None or "error" in report:

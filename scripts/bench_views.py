@@ -5,14 +5,13 @@ median of the next VIEWS, each panned elsewhere.
 
     python scripts/bench_views.py [--views 10] [--size 5000]
 """
-import argparse
 import os
 import statistics
 import sys
 import tempfile
 import time
 
-from bench import CELL, OUT, bench_dem
+from bench import CELL, bench_dem, view_bench_options
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from relief_shading_plugin.core import ShadeOptions, ShadingCache, shade_dem, shipped_models  # noqa: E402
@@ -28,11 +27,7 @@ def view_extent(zoom, col, row):
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--views", type=int, default=10)
-    parser.add_argument("--size", type=int, default=5000)
-    options = parser.parse_args()
-    os.makedirs(OUT, exist_ok=True)
+    options = view_bench_options(__doc__.split("\n\n")[0])
     dem, model = bench_dem(options.size), shipped_models()["neural_swisstopo_smr100"]
     with tempfile.TemporaryDirectory() as folder:
         cache, out = ShadingCache(os.path.join(folder, "cache")), os.path.join(folder, "view.tif")
