@@ -192,7 +192,7 @@ class ClusterRun(contextlib.ExitStack):
                 self.report.info(f"The first block took {result['seconds']:.1f} s on a worker.")
             tiles += result["tiles"]
             last_block = time.perf_counter() - started
-        self.report.info(f"Shaded {tiles} tiles ({tiles * plan.tiles.input_size ** 2:,} cells computed) in "
+        self.report.info(f"Shaded {tiles} tiles ({tiles * plan.tiles.cells:,} cells computed) in "
                          f"{_count(len(areas), 'block')} in {last_block:.1f} s (one process shades "
                          f"{plan.tile_count}: x{tiles / max(plan.tile_count, 1):.3f}), the overviews in "
                          f"{_count(len(made), 'square')} by {time.perf_counter() - started:.1f} s; peak memory of a "

@@ -244,11 +244,11 @@ def test_an_extent_on_the_cluster(cluster, terrain, tmp_path):
     """The blocks along the lattice of an extent that starts inside the raster, and their COG: the core's."""
     x0, dx, _, y0, _, dy = gdal.Open(terrain).GetGeoTransform()
     extent = (x0 + 50 * dx, y0 + 1050 * dy, x0 + 1950 * dx, y0 + 60 * dy)   # 1900 x 990 cells from (60, 50)
-    reference = core(terrain, tmp_path, azimuth=200.0, extent=extent)
+    reference = core(terrain, tmp_path, azimuth=200.0, extent=extent, tile_size=256)   # tiles enough for 2 blocks
     output = tmp_path / "out" / "shading.tif"
     output.parent.mkdir()
-    done = cli("--model-file", LAMBERT, "--azimuth", "200", "--extent", *extent, "--scheduler", cluster.address,
-               terrain, output)
+    done = cli("--model-file", LAMBERT, "--azimuth", "200", "--tile-size", "256", "--extent", *extent,
+               "--scheduler", cluster.address, terrain, output)
     assert done.returncode == 0, done.stderr
     assert "Shading 2 blocks along the tile lattice" in done.stdout
     assert_same_shading(output, reference)

@@ -98,28 +98,32 @@ def test_default_large_tiles_are_chosen_for_the_fewest_computed_cells(models, si
 
 @pytest.mark.parametrize("azimuth", [315, 352])
 def test_a_canvas_sized_area_costs_the_same_few_tiles_wherever_it_lies(models, azimuth):
-    """The lattice is anchored at the area shaded: a 700 x 1000 view unturned is one tile wherever it
-    lies (anchored at the raster's corner, it needed up to four 1280-cell tiles: 6.5 million cells);
-    turned, the same tiles wherever it lies, never more cells than on the raster's lattice."""
+    """The lattice is anchored at the area shaded and its tiles fitted to it: a 700 x 1000 view unturned
+    is one tile of about 928 x 1216 cells wherever it lies (a square tile: 1216 x 1216; anchored at the
+    raster's corner, it needed up to four 1280-cell tiles: 6.5 million cells); turned, as many tiles
+    wherever it lies, never more cells than square ones nor than on the raster's lattice."""
     options = ShadeOptions(azimuth=azimuth)
     info = load_model(models["identity"]).info
     angle = azimuth - info.light_azimuth
     margin = pooling_blend(info, options.blend) + SAMPLING_MARGIN + EXTENT_CONTEXT
     whole = Rotation(angle, 5000, 5000, margin=margin)
     on_raster = choose_tiles(info, options, whole, Window(0, 0, 5000, 5000))
-    costs = set()
+    counts, shapes = set(), set()
     for row, col in [(2000, 2000), (1937, 3011), (0, 4000), (4300, 17)]:
         area = Window(row, col, 700, 1000)
         rotation = Rotation(angle, 5000, 5000, margin=margin, area=area)
-        chosen = choose_tiles(info, options, rotation, area)
+        chosen, square = (choose_tiles(info, options, rotation, area, fitted) for fitted in (True, False))
+        polygon = lattice_polygon(rotation, area)
         needed = {tile for window in cut(area, options.window)
                   for tile in tiles_for_window(chosen, lattice_polygon(rotation, window))}
-        assert computed_cells(chosen, lattice_polygon(rotation, area)) == len(needed) * chosen.input_size ** 2
-        assert len(needed) * chosen.input_size ** 2 <= computed_cells(on_raster, lattice_polygon(whole, area))
-        costs.add((len(needed), chosen.input_size))
-    assert len(costs) == 1
-    if azimuth == 315:
-        assert costs == {(1, 1216)}, "one tile: 1000 cells, borders, blends and the context around them"
+        assert computed_cells(chosen, polygon) == len(needed) * chosen.cells
+        assert computed_cells(chosen, polygon) <= computed_cells(square, polygon)
+        assert computed_cells(chosen, polygon) <= computed_cells(on_raster, lattice_polygon(whole, area))
+        counts.add(len(needed))
+        shapes.add(chosen.shape)
+    assert len(counts) == 1
+    if azimuth == 315:   # the view, borders, blends, the context around them and up to 31 cells of alignment
+        assert counts == {1} and shapes <= {"896 x 1216", "928 x 1216"}, shapes
 
 
 def test_a_tile_size_given_is_kept(models):

@@ -25,8 +25,8 @@ def block_tiles(plan, block):
 def _seam(plan, axis, ideal, low, high):
     """The grid line near `ideal` (rows for axis 0, columns for 1), on ALIGN cells from `low` and strictly
     between `low` and `high`, whose two sides share the fewest tiles; None where there is none."""
-    area, step = plan.area, plan.tiles.step
-    reach = plan.tiles.output_size
+    tiles = plan.tiles if axis == 0 else plan.tiles.across
+    area, step, reach = plan.area, tiles.step, tiles.output_size
     first = low + max(1, math.ceil((ideal - step - low) / ALIGN)) * ALIGN
     candidates = range(first, min(high, ideal + step + 1), ALIGN)
     best = None

@@ -28,15 +28,14 @@ class TileShader:
     def __init__(self, model, elevations, rotation, tiles, z_range, k_range):
         self.model, self.elevations, self.rotation, self.tiles = model, elevations, rotation, tiles
         self.z_range, self.k_range = z_range, k_range
-        ramp = tiles.ramp()
-        self.weights = ramp[:, None] * ramp[None, :]
+        self.weights = tiles.ramp()[:, None] * tiles.across.ramp()[None, :]
         self.cache = {}
 
     def network_input(self, tile):
         """The normalised elevations that tile (ty, tx) sees, from the DEM turned onto the lattice."""
-        t, (ty, tx) = self.tiles, tile
-        offsets = np.arange(t.input_size) - t.border
-        u, v = ty * t.step + offsets, tx * t.step + offsets
+        (rows, cols), (ty, tx) = (self.tiles, self.tiles.across), tile
+        u = ty * rows.step + np.arange(rows.input_size) - rows.border
+        v = tx * cols.step + np.arange(cols.input_size) - cols.border
         size = self.elevations.height, self.elevations.width
         if self.rotation.identity:   # the lattice is the grid, shifted
             rows, cols = u - self.rotation.offset[0], v - self.rotation.offset[1]
@@ -83,14 +82,14 @@ class TileShader:
 
     def blended(self, needed, polygon):
         """Blended shading on the lattice cells around a window; returns (origin u, origin v, values)."""
-        t = self.tiles
+        rows, cols = self.tiles, self.tiles.across
         u0, v0 = (math.floor(polygon[:, i].min()) for i in (0, 1))
         u1, v1 = (math.floor(polygon[:, i].max()) + 2 for i in (0, 1))
         values = np.zeros((u1 - u0, v1 - v0), np.float32)
         for ty, tx in needed:
-            a, c = ty * t.step, tx * t.step
+            a, c = ty * rows.step, tx * cols.step
             top, left = max(a, u0), max(c, v0)
-            bottom, right = min(a + t.output_size, u1), min(c + t.output_size, v1)
+            bottom, right = min(a + rows.output_size, u1), min(c + cols.output_size, v1)
             if top < bottom and left < right:
                 values[top - u0:bottom - u0, left - v0:right - v0] += \
                     self.cache[ty, tx][top - a:bottom - a, left - c:right - c]
@@ -128,6 +127,8 @@ def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
                     if report.cancelled():
                         raise Cancelled()
                     shader.cache[tile] = next(tiles)
+                    if report.cancelled():   # also after the tile: a view of one tile stops before it is written
+                        raise Cancelled()
                     shaded += 1
                     report.progress(shaded / len(last_use))
                     if shaded == 1 and len(last_use) > 1:

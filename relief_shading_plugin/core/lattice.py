@@ -26,7 +26,7 @@ LARGE_TILES = range(768, 1280 + 1, SIZE_MULTIPLE)
 
 def computed_cells(tiles, polygon):
     """Cells the network computes to cover a lattice polygon: its tiles, input-sized."""
-    return len(tiles_for_window(tiles, polygon)) * tiles.input_size ** 2
+    return len(tiles_for_window(tiles, polygon)) * tiles.cells
 
 
 def pooling_blend(info, blend):
@@ -42,10 +42,11 @@ def pooling_blend(info, blend):
     return up if up <= most else up - SIZE_MULTIPLE
 
 
-def choose_tiles(info, options, rotation, area):
+def choose_tiles(info, options, rotation, area, fitted=False):
     """Tile geometry: the model's own or the user's; where the model accepts any size, by default
     the large tile that computes the fewest cells for the whole area shaded (a Window of the grid;
-    so never per window). The blending width is BLEND's, rounded up by pooling_blend."""
+    so never per window): square, or for an extent (`fitted`) of the rows and columns that fit it
+    best. The blending width is BLEND's, rounded up by pooling_blend."""
     native = TileGeometry(info.tiles.input_size, info.tiles.output_size, pooling_blend(info, options.blend))
     if options.tile_size not in (None, native.input_size) and not info.dynamic_size:
         raise ShadingError(f"The model only accepts {native.input_size}-cell tiles, not {options.tile_size}.")
@@ -54,13 +55,24 @@ def choose_tiles(info, options, rotation, area):
     if options.tile_size and (options.tile_size % SIZE_MULTIPLE or options.tile_size < native.input_size):
         raise ShadingError(f"The tile size {options.tile_size} must be a multiple of {SIZE_MULTIPLE} and at least "
                            f"the model's {native.input_size}.")
-    # no larger than the whole lattice needs, so a small raster is one tile
-    enough = rotation.extent + rotation.shift + 2 * (native.border + rotation.margin)
-    enough = -(-enough // SIZE_MULTIPLE) * SIZE_MULTIPLE
     candidates = [options.tile_size] if options.tile_size else LARGE_TILES
-    sizes = sorted({max(native.input_size, min(size, enough)) for size in candidates})
     shaded = lattice_polygon(rotation, area)
-    return min((native.resized(size) for size in sizes), key=lambda tiles: computed_cells(tiles, shaded))
+    if fitted and not options.tile_size:
+        corners = lattice_polygon(rotation, area, margin=0)
+        rows, cols = (_sizes(native, candidates, math.ceil(corners[:, i].max()) - math.floor(corners[:, i].min()) + 1,
+                             rotation) for i in (0, 1))
+        geometries = [native.resized(size, across) for size in rows for across in cols]
+    else:
+        geometries = [native.resized(size) for size in _sizes(native, candidates, rotation.extent, rotation)]
+    return min(geometries, key=lambda tiles: computed_cells(tiles, shaded))
+
+
+def _sizes(native, candidates, span, rotation):
+    """The candidate input sizes, none larger than a lattice span of `span` cells needs (so a small
+    raster is one tile), none smaller than the model's."""
+    enough = span + rotation.shift + 2 * (native.border + rotation.margin)
+    enough = -(-enough // SIZE_MULTIPLE) * SIZE_MULTIPLE
+    return sorted({max(native.input_size, min(size, enough)) for size in candidates})
 
 
 def lattice_polygon(rotation, window, margin=SAMPLING_MARGIN):
@@ -95,7 +107,7 @@ def tiles_for_window(tiles, polygon):
         band = _clip(_clip(polygon, 0, ty * tiles.step, True), 0, ty * tiles.step + tiles.output_size - 1, False)
         if len(band):
             v_lo, v_hi = math.floor(band[:, 1].min()), math.floor(band[:, 1].max()) + 1
-            needed.extend((ty, tx) for tx in tiles.tiles_covering(v_lo, v_hi + 1))
+            needed.extend((ty, tx) for tx in tiles.across.tiles_covering(v_lo, v_hi + 1))
     return needed
 
 
@@ -120,8 +132,8 @@ def read_region(rotation, tiles, height, width, needed):
     """The cells of a height x width source (a Window) that shading the lattice tiles `needed` reads."""
     spans = []
     for ty, tx in needed:
-        corners = [np.array([k * tiles.step - tiles.border, k * tiles.step - tiles.border + tiles.input_size - 1],
-                            float) for k in (ty, tx)]
+        corners = [np.array([k * axis.step - axis.border, k * axis.step - axis.border + axis.input_size - 1], float)
+                   for k, axis in ((ty, tiles), (tx, tiles.across))]
         rows, cols = rotation.to_grid(*np.meshgrid(*corners, indexing="ij"))
         spans.append(_reflected_span(rows.min(), rows.max(), height) + _reflected_span(cols.min(), cols.max(), width))
     top, bottom = min(s[0] for s in spans), max(s[1] for s in spans)

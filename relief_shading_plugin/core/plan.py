@@ -211,19 +211,20 @@ def _lattice(info, options, azimuth, grid, area, report):
     area starts far enough into the lattice that its edges need no neighbouring tile, and a preview or
     a view of the canvas needs only the tiles its own size needs."""
     margin = pooling_blend(info, options.blend) + SAMPLING_MARGIN
-    if area.size < grid.width * grid.height:   # an extent's edges see the terrain beyond, as the whole run does
+    extent = area.size < grid.width * grid.height
+    if extent:   # an extent's edges see the terrain beyond, as the whole run does
         margin += EXTENT_CONTEXT
     rotation = Rotation(azimuth - info.light_azimuth, grid.height, grid.width, margin=margin, area=area)
-    tiles = choose_tiles(info, options, rotation, area)
+    tiles = choose_tiles(info, options, rotation, area, fitted=extent)
     report.info(f"Light from {azimuth:g} degrees (the DEM turned {rotation.angle:g} degrees); tiles of "
-                f"{tiles.input_size} cells shading their central {tiles.output_size}, blended over {tiles.blend}.")
+                f"{tiles.shape} cells shading all but a border of {tiles.border}, blended over {tiles.blend}.")
     return rotation, tiles
 
 
 def _describe_area(area, grid, tile_count, tiles):
     part = "" if area.size == grid.width * grid.height else \
         f" (the extent: columns {area.col}-{area.col + area.width - 1}, rows {area.row}-{area.row + area.height - 1})"
-    return (f"Shading {area.size:,} cells{part}: {tile_count} tiles, {tile_count * tiles.input_size ** 2:,} cells "
+    return (f"Shading {area.size:,} cells{part}: {tile_count} tile{'s' * (tile_count != 1)}, {tile_count * tiles.cells:,} cells "
             "computed by the network (the time it takes follows from the first tile).")
 
 

@@ -22,10 +22,14 @@ class TileGeometry:
     input_size: int
     output_size: int
     blend: int = 20
+    # input cells across (columns) of a tile fitted to an extent, where they differ from input_size (its
+    # rows); 0: square. A 1000 x 700 view fits 1216 x 928 cells, a quarter fewer than 1216 x 1216.
+    input_cols: int = 0
 
     def __post_init__(self):
-        if self.input_size % SIZE_MULTIPLE:
-            raise ShadingError(f"The input tile size {self.input_size} is not a multiple of {SIZE_MULTIPLE}.")
+        for size in (self.input_size, self.input_cols):
+            if size % SIZE_MULTIPLE:
+                raise ShadingError(f"The input tile size {size} is not a multiple of {SIZE_MULTIPLE}.")
         if (self.input_size - self.output_size) % 2 or self.output_size <= 0 or self.output_size > self.input_size:
             raise ShadingError(f"The output tile ({self.output_size}) must be the centre of the input tile "
                                f"({self.input_size}), with the same border on every side.")
@@ -41,14 +45,32 @@ class TileGeometry:
     def step(self):
         return self.output_size - self.blend
 
+    @property
+    def across(self):
+        """The tiles' geometry along the columns: this one, for square tiles."""
+        if self.input_cols in (0, self.input_size):
+            return self
+        return TileGeometry(self.input_cols, self.input_cols - 2 * self.border, self.blend)
+
+    @property
+    def cells(self):
+        """Input cells of a tile: what the network computes for it."""
+        return self.input_size * self.across.input_size
+
+    @property
+    def shape(self):
+        """"rows x columns" of the input tile, or its side where square, for the log."""
+        return f"{self.input_size}" if self.across is self else f"{self.input_size} x {self.input_cols}"
+
     def crop(self, array):
         """The central output crop of an input-sized array (last two axes)."""
         b = self.border
         return array[..., b:b + self.output_size, b:b + self.output_size]
 
-    def resized(self, input_size):
-        """The same border and blend on a larger input tile (large-window inference)."""
-        return TileGeometry(input_size, input_size - 2 * self.border, self.blend)
+    def resized(self, input_size, input_cols=0):
+        """The same border and blend on a larger input tile (large-window inference); `input_cols`: as
+        many columns, where they differ."""
+        return TileGeometry(input_size, input_size - 2 * self.border, self.blend, input_cols)
 
     def tiles_covering(self, start, stop):
         """Indices k of the lattice tiles that touch cells [start, stop) along one axis."""

@@ -56,6 +56,7 @@ class Watch:
     """When the view last drew, and when the canvas next finished a render begun after that."""
 
     def __init__(self, view, canvas):
+        self.view = view
         self.drawn_paths, self.drawn_at, self.started_at, self.rendered_at = [], None, None, None
         view.drawn.connect(self.drawn)
         canvas.renderStarting.connect(self.starting)
@@ -77,7 +78,10 @@ class Watch:
         self.drawn_at, self.started_at, self.rendered_at = None, None, None
 
     def until_rendered(self, what, seconds=120):
-        yield from wait_for(lambda: self.rendered_at is not None, seconds, what)
+        """Until the newest view asked for is drawn and rendered (a view asked for earlier, by the dock's
+        own resizing of the canvas say, may draw first)."""
+        yield from wait_for(lambda: self.rendered_at is not None and self.view.running is None
+                            and self.drawn_paths[-1:] == [self.view.views[-1]["path"]], seconds, what)
 
 
 def bounds(rectangle):
