@@ -4,7 +4,8 @@ faster path changes no pixel. BASE moves only where the pixels change on purpose
 anchored at the area in whole poolings (8a07b59: BLEND rounded up, the scan of the DEM's own cells),
 then at the faster paths of issue 18 (145a861: the tone controls in float32 move a cell in 90,000 by
 one grey level; tests/test_speed_paths.py holds them within one level of 8a07b59), then at the
-command line's COG put together from the blocks' tiles (7bc8f04: 256-cell tiles, overviews in squares).
+command line's COG put together from the blocks' tiles (7bc8f04: 256-cell tiles, overviews in squares),
+then at the tiles of an extent fitted to it in rows and columns (6838072).
 
 Both trees shade with this tree's models, so the comparison stays meaningful when a new network is
 shipped; the old tree is unpacked from git into a temporary folder. Through the core (every DEM of
@@ -24,7 +25,7 @@ from osgeo import gdal, ogr, osr
 from qgis_run import shade as qgis_shade
 from rasters import DEMS, ROOT
 
-BASE = "7bc8f04"   # the COG from the blocks' tiles (before: 145a861, 8a07b59, 12b2c96; see above)
+BASE = "6838072"   # an extent's tiles in rows and columns (before: 7bc8f04, 145a861, 8a07b59, 12b2c96)
 CROP = 300
 NETWORK = os.path.join(ROOT, "models", "neural_swisstopo_smr100.onnx")
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
