@@ -1,6 +1,6 @@
 """What a run can keep for the next one in the same process: the onnxruntime sessions, each DEM's
-scan (its elevation range) and its pyramid of overviews. The live view keeps one for all its views,
-so that a view does only the work that its own cells need.
+scan (its elevation range), its pyramid of overviews and the water burnt on each grid. The live view
+keeps one for all its views, so that a view does only the work that its own cells need.
 
 Entries are keyed by the file and its version (size and modification time): a DEM or a model
 rewritten on disk is read again."""
