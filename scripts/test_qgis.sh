@@ -33,6 +33,7 @@ build_system() {
   command -v debootstrap >/dev/null || apt-get install -y -q debootstrap
   started=$SECONDS
   rm -rf "$ROOT.partial"
+  mkdir -p "$CACHE"   # a new machine has no system folder yet, nor perhaps its parents
   echo "== building Debian $SUITE for QGIS $QGIS in $ROOT (once; later runs reuse it)"
   debootstrap --variant=minbase --include=make,ca-certificates,git "$SUITE" "$ROOT.partial" "$mirror" \
     > "$ROOT.debootstrap.log" 2>&1 || { tail -20 "$ROOT.debootstrap.log"; exit 1; }

@@ -19,7 +19,10 @@ from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.model import Shader, UNet, bandpass, lambert, network
 from training.prepare import prepare, slope_degrees
-from training.train import Sampler, ShadingLoss, fit_detail_mix, main, window_sums
+from training.loss import ShadingLoss
+from training.regions import TrainingSource
+from training.sampling import Sampler, window_sums
+from training.train import fit_detail_mix, main
 from training.validate import Validator, write_geotiff
 
 SHARED = os.path.join(ROOT, "..", "shared")
@@ -84,7 +87,7 @@ def test_window_sums_match_brute_force():
 
 def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
     cfg = Config(flat_tile_rate=0.3, flat_shift_rate=0.3, batch_size=16)
-    sampler = Sampler([(pair, 1.0)], TileGeometry(256, 156), cfg, pair.z_range)
+    sampler = Sampler([TrainingSource(pair, 1.0)], TileGeometry(256, 156), cfg, pair.z_range)
     assert (sampler.sources[0]["positions"][:, 1] + 256 <= 625).all()   # never a validation cell, even as input
     assert len(sampler.near_flat) and sampler.flat_tone == pytest.approx(0.77, abs=0.05)
     x, y, w = sampler.batch(np.random.default_rng(0))
@@ -96,9 +99,9 @@ def test_sampler_stays_in_the_train_region_and_augments_as_the_paper(pair):
 
 def test_transposed_tiles_keep_elevation_and_relief_aligned(pair):
     geometry = TileGeometry(256, 156)
-    plain = Sampler([(pair, 0.0)], geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0),
+    plain = Sampler([TrainingSource(pair, 0.0)], geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=0),
                     pair.z_range).tile(np.random.default_rng(5))
-    swapped = Sampler([(pair, 0.0)], geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1),
+    swapped = Sampler([TrainingSource(pair, 0.0)], geometry, Config(flat_tile_rate=0, flat_shift_rate=0, transpose_rate=1),
                       pair.z_range).tile(np.random.default_rng(5))
     assert all(np.array_equal(a.T, b) for a, b in zip(plain, swapped))
 
@@ -239,7 +242,7 @@ def test_exported_model_matches_torch_on_a_real_dem_and_loads_in_the_plugin(smok
 
 def tile_extents(sampler, pairs, size=256):
     """(xmin, ymin, xmax, ymax) of every input tile the sampler can draw, per pair."""
-    for source, (pair, _) in zip(sampler.sources, pairs):
+    for source, (pair, *_) in zip(sampler.sources, pairs):
         x0, cell, _, y0, _, _ = pair.geotransform
         r, c = source["positions"][:, 0], source["positions"][:, 1]
         yield x0 + c * cell, y0 - (r + size) * cell, x0 + (c + size) * cell, y0 - r * cell
@@ -248,10 +251,10 @@ def tile_extents(sampler, pairs, size=256):
 @pytest.mark.parametrize("holdout", [None, 0, 1, 2])
 def test_training_tiles_never_touch_the_validation_region_or_a_held_out_fold(holdout):
     """Both DEM sources train west of E 2 635 000 only; a held-out fold is left out by whole input tiles."""
-    from training.train import fold_region, training_pairs, training_range
+    from training.regions import fold_region, training_pairs, training_range
     cfg = Config(holdout=holdout)
     pairs, validation = training_pairs(cfg)
-    sampler = Sampler(pairs, TileGeometry(256, 156), cfg, training_range([p for p, _ in pairs]))
+    sampler = Sampler(pairs, TileGeometry(256, 156), cfg, training_range([source.pair for source in pairs]))
     for xmin, ymin, xmax, ymax in tile_extents(sampler, pairs):
         assert (xmax <= 2635000).all()
         if holdout is not None:
@@ -259,8 +262,9 @@ def test_training_tiles_never_touch_the_validation_region_or_a_held_out_fold(hol
             assert ((ymax <= fold_min) | (ymin >= fold_max)).all()
     covered = {"dem_dhm25_25m.tif", "dem_terraintiles_25m.tif"} if holdout != 0 else {"dem_terraintiles_25m.tif"}
     name = "yardstick strip" if holdout is None else f"fold {holdout}"
-    assert set(validation) == ({f"{name}, dem_dhm25_25m.tif"} if holdout is None
-                               else {f"{name}, {dem}" for dem in covered})
+    softened = {f"{name}, dem_dhm25_25m.tif softened to {metres} m" for metres in cfg.softened_validation}
+    assert set(validation) == ({f"{name}, dem_dhm25_25m.tif"} | softened if holdout is None
+                               else {f"{name}, {dem}" for dem in covered} | (softened if holdout != 0 else set()))
     assert sum(len(source["positions"]) for source in sampler.sources) > 10000
 
 
@@ -278,3 +282,52 @@ def test_a_broad_unet_draws_nothing_finer_than_the_detail_band_so_its_cells_neve
         drawn = (net(z) - mix)[0, 0, 50:-50, 50:-50]   # beyond the light mix
     kinks = (drawn[2:] - 2 * drawn[1:-1] + drawn[:-2]).abs().max() / drawn.abs().max()
     assert (kinks < 0.02) if broad else (kinks > 0.06)   # measured: 0.006 and 0.30
+
+
+def test_a_softened_tile_keeps_its_landforms_and_loses_its_crests(pair):
+    """Area-averaging and resampling back keeps a plane exactly and the broad forms of real terrain, takes
+    most of its edge contrast away, and leaves the share of tiles it should crisp."""
+    from scipy.ndimage import gaussian_filter
+    from training.degrade import Softening, area_average, resample_back, soften
+    rows, cols = np.mgrid[0:256, 0:256]
+    plane = 3.0 * rows + 2.0 * cols
+    for block, phase, order in [(2, 1, 3), (5, 0, 1), (12, 7, 3)]:
+        coarse, r, c = area_average(plane, block, phase)
+        assert np.abs(resample_back(coarse, r, c, plane.shape, order) - plane)[64:-64, 64:-64].max() < 0.02
+    dem = pair.dem[:256, :256].astype(np.float32)
+    edge = lambda z: (gaussian_filter(z, 0.5) - gaussian_filter(z, 2))[32:-32, 32:-32].std()
+    broad = lambda z: gaussian_filter(z, 16)[32:-32, 32:-32]
+    soft = soften(dem, np.random.default_rng(3), 10.0, Softening(rate=1.0, coarsest_m=(100, 100), noise_m=(0, 0),
+                                                                  rounded_rate=0.0))
+    assert soft.dtype == dem.dtype
+    assert edge(soft) < 0.5 * edge(dem) and np.abs(broad(soft) - broad(dem)).mean() < 3.0
+    rounded = soften(dem, np.random.default_rng(3), 10.0, Softening(rate=1.0, rounded_rate=1.0))
+    assert np.all(rounded == np.round(rounded)) and not np.all(dem == np.round(dem))
+    rng = np.random.default_rng(4)
+    crisp = sum(soften(dem, rng, 10.0, Softening(rate=0.5)) is dem for _ in range(200))
+    assert 70 < crisp < 130
+
+
+def test_the_detail_gain_starts_as_the_broad_unets_shading_and_turns_the_detail_up_and_down():
+    cfg = Config(detail_gain=4)
+    gained, plain = (network(c, (0.0, 1000.0)).eval() for c in (cfg, Config()))
+    plain.load_state_dict({k: v for k, v in gained.state_dict().items() if not k.startswith("detail_gain.")})
+    z = torch.from_numpy(np.cumsum(np.random.default_rng(5).normal(size=(1, 1, 128, 128)), 2).astype(np.float32)) / 50
+    with torch.no_grad():
+        assert torch.allclose(gained(z), plain(z), atol=1e-5)
+        before = bandpass(gained(z))[..., 24:-24, 24:-24].std().item()
+        gained.detail_gain.net[-1].bias.copy_(torch.tensor([1.0, 0.0]))   # e times the detail
+        after = bandpass(gained(z))[..., 24:-24, 24:-24].std().item()
+    assert after == pytest.approx(before * np.e, rel=0.1)
+    with pytest.raises(ValueError, match="needs broad"):
+        network(Config(detail_gain=4, broad_unet=False), (0.0, 1000.0))
+
+
+def test_the_l1_norm_weighs_errors_by_their_size_not_their_square(pair):
+    geometry = TileGeometry(256, 156)
+    target = torch.zeros(1, 1, 256, 256)
+    off = torch.full((1, 1, 256, 256), 0.5)
+    mse, l1 = (ShadingLoss(geometry, 0.0, norm=norm)(off, target).item() for norm in ("mse", "l1"))
+    assert (mse, l1) == pytest.approx((0.25, 0.5))
+    with pytest.raises(ShadingError, match="norm"):
+        ShadingLoss(geometry, 0.0, norm="l2")

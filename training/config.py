@@ -24,6 +24,10 @@ class Config:
                        "attribution": "Elevation: Terrain Tiles (SRTM: NASA; EU-DEM: © European Union, "
                                       "Copernicus Land Monitoring Service; swisstopo)"})
     dem: str = DHM25               # the DEM of the validation pass, the yardstick's
+    # the crisp DEM `dem` also validated on softened to these cells (metres), as users' DEMs are soft, and
+    # with `softening` (the fields of training/degrade.py's Softening) learnt from softened at random too
+    softened_validation: tuple = (50, 100)
+    softening: Optional[dict] = None
     validation_region: object = (2635000, 1170000, 2637000, 1175000)
     # cross-validation: `holdout` names one of `folds` bands (south to north) of `cv_region`, which is
     # then left out of training, by whole input tiles, and validated on instead of the yardstick strip
@@ -44,11 +48,13 @@ class Config:
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
     broad_unet: bool = True        # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
     refine: int = 0                # filters of a full-resolution refinement stage after the mix (0: none)
+    detail_gain: int = 0           # filters of the detail's gain per cell, adapting to the input (0: none)
     train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
     # weight of the band-energy term: local energy (sigma 4 cells) of the detail band (sigma 1 - 8) and of
     # the edge band (sigma 0.5 - 2) matched to the relief's; MSE alone shrinks detail it cannot place
     energy_weight: float = 10.0
+    loss_norm: str = "mse"         # the error's norm in the first two terms: "mse" or "l1" (training/loss.py)
     max_dropout: float = 0.2       # innermost level; lighter than the paper
     batch_size: int = 8
     steps: int = 500

@@ -140,13 +140,18 @@ class SlopeShading(nn.Module):
     linear, so it can only shade a soft DEM's rounded crest as a ramp; three 3 x 3 convolutions
     with ReLU can turn that ramp into the sharp change from light to shadow the cartographer draws.
 
+    With `detail_gain` (a number of filters), the detail gets a gain per cell that adapts to the input
+    (`DetailGain`): the light mix is linear, so it passes a soft DEM's softness on; the gain, seen from
+    how much fine and edge contrast the mix finds around each cell, turns it up where the input is soft.
+
     `gain` turns steps of normalised elevation per cell into slopes: the training data's
     elevation range over its cell size, so that slopes are true on the training relief. As in the
     paper, other DEMs get more or less contrast with their elevation range (K_MIN, K_MAX).
     """
 
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
-                 upsampling="nearest", detail_mix=False, coarse=False, broad=False, refine=0, padding_mode="zeros"):
+                 upsampling="nearest", detail_mix=False, coarse=False, broad=False, refine=0, padding_mode="zeros",
+                 detail_gain=0):
         super().__init__()
         if broad and not detail_mix:
             raise ValueError("broad (the U-Net draws only the broad forms) needs detail_mix for the detail")
@@ -171,6 +176,9 @@ class SlopeShading(nn.Module):
             with torch.no_grad():
                 self.mix.weight[0, 0] = 1.0
         self.refine = refinement(2 + len(self.lights), refine, padding_mode) if refine else None
+        if detail_gain and not broad:
+            raise ValueError("detail_gain scales the detail of the light mix: it needs broad and detail_mix")
+        self.detail_gain = DetailGain(1 + len(self.lights), detail_gain, padding_mode) if detail_gain else None
 
     def slopes_and_lights(self, z):
         """Horn gradients (east, north) and the Lambert shadings, lit from 315 degrees first."""
@@ -189,7 +197,9 @@ class SlopeShading(nn.Module):
         shading = correction + self.tone[0] * lit + self.tone[1]
         if self.mix is None:
             return shading
-        if self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
+        if self.detail_gain is not None:
+            shading = self.detail_gain(blur(shading, max(DETAIL_SIGMAS)), self.mix(lights), lights)
+        elif self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
             mix = self.mix(lights)
             shading = mix + blur(shading - mix, max(DETAIL_SIGMAS))
         else:
@@ -197,6 +207,36 @@ class SlopeShading(nn.Module):
         if self.refine is None:
             return shading
         return shading + self.refine(torch.cat([shading, lights], 1))
+
+
+GAIN_CELLS = 4       # the gain is predicted on cells 4 x 4 times larger: it varies with the terrain, not per cell
+GAIN_LIMITS = (-1.0, 2.0)   # log gain: the detail between e^-1 and e^2 times the mix's
+
+
+class DetailGain(nn.Module):
+    """broad + g_detail * (mix - blur_8 mix) + (g_edge - 1) * (mix - blur_2 mix): the light mix's detail
+    band (10 - 80 m on 10 m cells) and its edge band (crests and gullies, finer than 20 m) each turned up
+    or down per cell by a gain that a small network predicts from the Lambert shadings and from the
+    mix's local energy in both bands (a soft DEM: little edge energy for its detail energy). Both
+    gains start at 1, where this is the broad U-Net's shading: mix + blur_8(shading - mix)."""
+
+    def __init__(self, lights, filters, padding_mode):
+        super().__init__()
+        conv = lambda c_in, c_out, dilation=1: nn.Conv2d(c_in, c_out, 3, padding=dilation, dilation=dilation,
+                                                        padding_mode=padding_mode)
+        last = conv(filters, 2)
+        nn.init.zeros_(last.weight)
+        nn.init.zeros_(last.bias)
+        self.net = nn.Sequential(conv(lights + 2, filters), nn.ReLU(inplace=True), conv(filters, filters, 2),
+                                 nn.ReLU(inplace=True), last)
+
+    def forward(self, broad, mix, lights):
+        detail = mix - blur(mix, max(DETAIL_SIGMAS))
+        edge = mix - blur(mix, max(EDGE_SIGMAS))
+        energy = lambda band: torch.log(F.avg_pool2d(band.square(), GAIN_CELLS) + 1e-6)
+        features = torch.cat([F.avg_pool2d(lights, GAIN_CELLS), energy(detail), energy(edge)], 1)
+        gains = F.interpolate(self.net(features), scale_factor=GAIN_CELLS, mode="bilinear").clamp(*GAIN_LIMITS).exp()
+        return broad + gains[:, :1] * detail + (gains[:, 1:] - 1) * edge
 
 
 def refinement(c_in, filters, padding_mode):
@@ -212,7 +252,8 @@ def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
-                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet, cfg.refine, cfg.padding)
+                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet, cfg.refine, cfg.padding,
+                            cfg.detail_gain)
     if len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet:
         raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
     return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling, padding_mode=cfg.padding)
