@@ -68,7 +68,8 @@ train: setup
 crossval: setup
 	$(PYTHON) -m training.crossval $(if $(CONFIG),--config $(CONFIG)) $(if $(STEPS),--steps $(STEPS)) --seeds 1 2 3
 
-# the quality figures of a model with the defaults (yardstick from both DEMs, contrast, sheets)
+# the quality figures of a model with the defaults (the yardstick strip from four DEMs, crisp to soft, network
+# beside gdaldem -multidirectional; contrast; sheets)
 quality: setup
 	PYTHONPATH=.:scripts $(PYTHON) scripts/quality.py $(MODEL)
 

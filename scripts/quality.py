@@ -3,8 +3,10 @@
     python scripts/quality.py [MODEL.onnx] [--json OUT.json]
 
 Shades through the core (what qgis_process runs) and prints:
-- the yardstick strip shaded from DHM25 and from the Terrain Tiles DEM at CELL_SIZE=10, beside
-  gdaldem -multidirectional of each DEM resampled (cubic) to 10 m;
+- the yardstick strip shaded at CELL_SIZE=10 from DHM25, DHM25 softened to 50 m and to 100 m
+  (area-averaged to that cell, resampled cubic back to 25 m: a stand-in for the soft DEMs users
+  have) and the Terrain Tiles DEM, beside gdaldem -multidirectional of each DEM resampled (cubic)
+  to 10 m (the pictures of these: `python -m training.crispness_sheet`);
 - contrast: std(neural) / std(gdaldem hillshade 315/45) on every DEM in ../shared/data/dems;
 - separate sheets: three San Gabriel crops shaded alone against the same cells of the whole DEM's
   shading, 30-cell borders left out (mean absolute difference in grey levels).
@@ -13,44 +15,27 @@ import argparse
 import json
 import os
 import subprocess
-import sys
 import tempfile
 
 import numpy as np
 from osgeo import gdal
 
 from qgis_run import ROOT
-from relief_shading_plugin.core import ShadeOptions, shade_dem
+from relief_shading_plugin.core import shade_dem
 from relief_shading_plugin.core.model import DEFAULT_MODEL, shipped_models
+from training.crispness_sheet import shadings, yardstick, yardstick_dems
 
 gdal.UseExceptions()
 SHARED = os.path.join(ROOT, "..", "shared")
 DEMS = os.path.join(SHARED, "data", "dems")
-INTERLAKEN = os.path.join(ROOT, "training", "data")
-YARDSTICK = os.path.join(SHARED, "eval", "interlaken_metrics.py")
 CROPS = ((0, 343, 400, 300), (700, 0, 400, 300), (400, 150, 400, 300))   # gdal_translate -srcwin
 BORDER = 30
 
 
-def yardstick(path):
-    done = subprocess.run([sys.executable, YARDSTICK, path, "--json"], capture_output=True, text=True, check=True)
-    return json.loads(done.stdout)
-
-
 def interlaken(model, tmp):
     """{dem: {"neural": figures, "gdaldem-multidir": figures of that DEM at 10 m}}"""
-    rows = {}
-    for name in ("dem_dhm25_25m", "dem_terraintiles_25m"):
-        dem = os.path.join(INTERLAKEN, name + ".tif")
-        neural = os.path.join(tmp, name + "_neural.tif")
-        shade_dem(dem, neural, model, ShadeOptions(cell_size=10.0))
-        resampled = gdal.Warp(os.path.join(tmp, name + "_10m.tif"), dem, xRes=10, yRes=10, resampleAlg="cubic")
-        resampled = None
-        hillshade = os.path.join(tmp, name + "_multidir.tif")
-        subprocess.run(["gdaldem", "hillshade", "-q", "-compute_edges", "-multidirectional",
-                        os.path.join(tmp, name + "_10m.tif"), hillshade], check=True)
-        rows[name] = {"neural": yardstick(neural)["shading"], "gdaldem-multidir": yardstick(hillshade)["shading"]}
-    return rows
+    return {label: {kind: yardstick(path) for kind, path in shadings(model, dem, tmp).items()}
+            for label, dem in yardstick_dems(tmp).items()}
 
 
 def gdaldem_std(dem, tmp):
@@ -99,11 +84,13 @@ def main(argv=None):
         result = {"model": args.model, "interlaken": interlaken(args.model, tmp),
                   "contrast": contrast(args.model, tmp), "sheets_mad": sheets(args.model, tmp)}
     print(f"model {args.model}")
-    for dem, rows in result["interlaken"].items():
-        for name, f in rows.items():
-            print(f"yardstick, {dem:22s} {name:17s} r_relief {f['r_relief']:.3f}  r_detail {f['r_detail']:.3f}  "
-                  f"flat_std {f['flat_std']:.3f}  ssim {f['ssim']:.3f}  detail_energy {f['detail_energy']:.2f}  "
-                  f"edge_energy {f['edge_energy']:.2f}")
+    print(f"{'yardstick strip, CELL_SIZE=10':24s}  network: r_relief r_detail flat_std ssim detail edge"
+          "  |  gdaldem -multidirectional: r_relief r_detail ssim detail edge")
+    for dem, row in result["interlaken"].items():
+        f, h = row["neural"], row["gdaldem-multidir"]
+        print(f"{dem:24s}  {f['r_relief']:.3f} {f['r_detail']:.3f} {f['flat_std']:.3f} {f['ssim']:.3f} "
+              f"{f['detail_energy']:.2f} {f['edge_energy']:.2f}  |  {h['r_relief']:.3f} {h['r_detail']:.3f} "
+              f"{h['ssim']:.3f} {h['detail_energy']:.2f} {h['edge_energy']:.2f}")
     for name, ratio in result["contrast"].items():
         print(f"contrast std(neural) / std(gdaldem), {name:36s} {ratio:.2f}")
     print("San Gabriel crops alone vs whole, mean abs difference (grey levels): "
