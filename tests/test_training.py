@@ -331,3 +331,22 @@ def test_the_l1_norm_weighs_errors_by_their_size_not_their_square(pair):
     assert (mse, l1) == pytest.approx((0.25, 0.5))
     with pytest.raises(ShadingError, match="norm"):
         ShadingLoss(geometry, 0.0, norm="l2")
+
+
+def test_cross_validation_averages_over_folds_then_seeds_and_per_dem():
+    from training.crossval import KEYS, aggregate, validated_dems
+    def fold(k, seed, dems):
+        by_region = {f"fold {k}, {dem}": {key: 0.1 * k + seed + (1 if "softened" in dem else 0) for key in KEYS}
+                     for dem in dems}
+        return {"validation": [{"step": 500, "by_region": by_region}],
+                "baselines": {name: {"gdaldem-multidir": {key: 0.5 for key in KEYS}} for name in by_region}}
+    soft = "dem_dhm25_25m.tif softened to 50 m"
+    dems = [["tt.tif"], ["tt.tif", "dem_dhm25_25m.tif", soft], ["tt.tif", "dem_dhm25_25m.tif", soft]]
+    summaries = {seed: [fold(k, seed, dems[k]) for k in range(3)] for seed in (1, 2)}
+    assert validated_dems(summaries) == ["tt.tif", "dem_dhm25_25m.tif", soft]
+    every = aggregate(summaries)[500]["r_relief"]
+    assert every["min"] == pytest.approx(np.mean([1.0, (1.1 * 2 + 2.1) / 3, (1.2 * 2 + 2.2) / 3]))
+    assert every["max"] - every["min"] == pytest.approx(1.0)
+    softened = aggregate(summaries, soft)[500]
+    assert softened["r_relief"]["mean"] == pytest.approx(np.mean([2.15, 3.15]))   # folds 1 and 2 only
+    assert softened["lead r_relief"]["mean"] == pytest.approx(np.mean([2.15, 3.15]) - 0.5)

@@ -36,27 +36,36 @@ def run_folds(cfg, seeds, out, log=sys.stderr):
     return summaries
 
 
-def fold_figures(fold, i):
-    """A fold's figures at validation i, averaged over its regions, and their lead over gdaldem
-    -multidirectional on the same cells (folds differ in terrain, so the lead compares across them
-    and with the yardstick strip)."""
-    regions = fold["validation"][i]["by_region"]
+def fold_figures(fold, i, dem=None):
+    """A fold's figures at validation i, averaged over its regions (or of the region read from `dem` alone,
+    e.g. "dem_dhm25_25m.tif softened to 50 m"), and their lead over gdaldem -multidirectional on the same
+    cells (folds differ in terrain, so the lead compares across them and with the yardstick strip)."""
+    regions = {name: f for name, f in fold["validation"][i]["by_region"].items()
+               if dem is None or name.split(", ", 1)[1] == dem}
     figures = {key: np.mean([f[key] for f in regions.values()]) for key in KEYS}
     figures.update({f"lead {key}": np.mean([f[key] - fold["baselines"][name]["gdaldem-multidir"][key]
                                             for name, f in regions.items()]) for key in KEYS})
     return figures
 
 
-def aggregate(summaries):
-    """Per validation step: the mean over folds of each figure, then mean and spread over seeds."""
+def aggregate(summaries, dem=None):
+    """Per validation step: the mean over folds of each figure, then mean and spread over seeds. A fold
+    that no region of `dem` covers is left out of that DEM's means."""
     steps = [v["step"] for v in next(iter(summaries.values()))[0]["validation"]]
+    covers = lambda fold: dem is None or any(name.split(", ", 1)[1] == dem for name in fold["baselines"])
     table = {}
     for i, step in enumerate(steps):
-        per_fold = [[fold_figures(fold, i) for fold in folds] for folds in summaries.values()]
+        per_fold = [[fold_figures(fold, i, dem) for fold in folds if covers(fold)] for folds in summaries.values()]
         per_seed = {key: [np.mean([f[key] for f in folds]) for folds in per_fold] for key in per_fold[0][0]}
         table[step] = {key: {"mean": float(np.mean(v)), "min": float(np.min(v)), "max": float(np.max(v))}
                        for key, v in per_seed.items()}
     return table
+
+
+def validated_dems(summaries):
+    """The DEMs validated on, as the regions name them, in the order of the first fold that has each."""
+    names = [name.split(", ", 1)[1] for folds in summaries.values() for fold in folds for name in fold["baselines"]]
+    return list(dict.fromkeys(names))
 
 
 def main(argv=None):
@@ -68,14 +77,17 @@ def main(argv=None):
     p.add_argument("--out", default=os.path.join(ROOT, "training", "runs", "crossval"))
     args = p.parse_args(argv)
     cfg = Config.load(args.config, steps=args.steps, threads=args.threads)
-    table = aggregate(run_folds(cfg, args.seeds, args.out))
+    summaries = run_folds(cfg, args.seeds, args.out)
+    tables = {"all DEMs": aggregate(summaries), **{dem: aggregate(summaries, dem) for dem in validated_dems(summaries)}}
     print(f"cross-validated over {cfg.folds} folds and seeds {args.seeds} (mean over folds; over seeds "
           "mean [min, max])")
-    for step, figures in table.items():
-        print(f"step {step:5d}  " + "  ".join(f"{key} {f['mean']:.3f} [{f['min']:.3f}, {f['max']:.3f}]"
-                                              for key, f in figures.items()))
+    for dem, table in tables.items():
+        for step, figures in table.items():
+            print(f"{dem}, step {step:5d}  " + "  ".join(f"{key} {f['mean']:.3f} [{f['min']:.3f}, {f['max']:.3f}]"
+                                                        for key, f in figures.items()))
     with open(os.path.join(args.out, "crossval.json"), "w") as f:
-        json.dump({"config": cfg.to_dict(), "seeds": args.seeds, "by_step": table}, f, indent=1)
+        json.dump({"config": cfg.to_dict(), "seeds": args.seeds, "by_step": tables["all DEMs"], "by_dem": tables},
+                  f, indent=1)
 
 
 if __name__ == "__main__":
