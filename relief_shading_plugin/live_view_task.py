@@ -27,6 +27,7 @@ class TaskReport(FeedbackReport):
 
     def __init__(self, task):
         super().__init__(QgsProcessingFeedback())
+        self.task = task
         self.feedback.progressChanged.connect(task.setProgress)
         self.warnings = []
 
@@ -34,11 +35,21 @@ class TaskReport(FeedbackReport):
         super().warning(message)
         self.warnings.append(message)
 
+    def cancelled(self):
+        hook = ShadingTask.test_hook_on_asked_to_stop   # read once: a test may take it away meanwhile
+        if hook is not None:
+            hook(self.task)
+        return super().cancelled()
+
 
 class ShadingTask(QgsTask):
     """Runs `shading` (with `cache`) and then calls `on_done(task)` in the main thread, where `outcome` is
     "shaded" (then `result` holds the core's ShadeResult), "cancelled" or "failed" (then `error` holds
     what went wrong, in the core's words). Read the task's attributes there: QGIS deletes the task after."""
+
+    # A test hook, None outside the tests: called with the task, in the task's thread, each time the core
+    # asks whether to stop, so that a test can hold a view mid-run (until it has started a newer one).
+    test_hook_on_asked_to_stop = None
 
     def __init__(self, description, shading, cache, on_done):
         super().__init__(description, QgsTask.Flag.CanCancel)

@@ -2,8 +2,9 @@
 it with live_view_driver.py, once for this module): it shades what the canvas shows of the San Gabriel
 Mountains (1197 x 643 cells of 30 m), above the DEM, grey in Multiply; it follows pans and zooms on
 the canvas's cells (never finer than the DEM's); a control changes its pixels; a view is the
-algorithm's output with the view's EXTENT and CELL_SIZE, cell for cell; a view cancelled by a newer
-one never draws; a bad value is told in plain words."""
+algorithm's output with the view's EXTENT and CELL_SIZE, cell for cell; a view cancelled mid-run by a
+newer one (held there by the task's test hook, whatever the machine's speed) never draws; a bad value
+is told in plain words."""
 import os
 import shutil
 
@@ -116,10 +117,14 @@ def test_open_in_the_algorithm_carries_the_view_over(seen):
 
 
 def test_a_view_cancelled_by_a_newer_one_never_draws(seen):
-    older, newer, drawn = seen["cancel"]["older"], seen["cancel"]["newer"], seen["cancel"]["drawn"]
+    cancel = seen["cancel"]
+    older, newer, drawn = cancel["older"], cancel["newer"], cancel["drawn"]
+    # the newer view came while the older was mid-run: a tile shaded, its file begun (partial) but not written
+    assert cancel["held"] and len(cancel["older_files_while_held"]) == 1
+    assert cancel["older_files_while_held"] != [os.path.basename(older["path"])]
     assert newer["number"] == older["number"] + 1
     assert older["outcome"] == "cancelled" and older["ended"] == "cancelled"   # the core stopped
-    assert older["path"] not in drawn and not seen["cancel"]["older_file_left"]
+    assert older["path"] not in drawn and cancel["older_files_left"] == []   # nor a partial file
     assert newer["outcome"] == "shaded" and drawn[-1] == newer["path"]
 
 

@@ -6,8 +6,9 @@
 and a control change are each waited for and described (the layer's place, blend mode, renderer,
 extent and cells beside the canvas's); the view's file is copied at each step, the algorithm is run
 with the view's parameters (algorithm.tif), the view is saved (saved.tif), "Open in the algorithm"
-is read back, a bad value's message, a view cancelled by a newer one and a lake chosen as water are
-watched; the plugin is unloaded at the end.
+is read back, a bad value's message, a view held mid-run (ShadingTask's test hook) and cancelled by a
+newer one and a lake chosen as water are watched; the plugin is unloaded at the end. Each step waits
+for what it watches, not for a time: the steps hold on a slow or loaded machine.
 "test" ends with the README's pictures (live_view.png, live_view_changed.png).
 "bench": on a 1000 x 700-pixel canvas, at the DEM's cells, 2.5x and 5x, N pans each: the seconds from
 setting the canvas's extent to the end of the canvas's render after the view was drawn.
@@ -21,7 +22,7 @@ import time
 import warnings
 
 import processing
-from qgis.core import QgsPointXY, QgsProject, QgsRectangle, QgsTask
+from qgis.core import QgsPointXY, QgsProject, QgsRectangle
 from qgis.PyQt.QtGui import QPainter
 from qgis.PyQt.QtCore import QTimer
 from qgis.utils import iface, plugins
@@ -29,7 +30,7 @@ from qgis.utils import iface, plugins
 SETTINGS = json.loads(os.environ["NEURAL_HILLSHADE_LIVE"])
 sys.path.insert(0, SETTINGS["gui"])   # QGIS runs this file's text: no __file__ to find its neighbours by
 import qgis_script  # noqa: E402
-from qgis_script import tint, wait_for  # noqa: E402
+from qgis_script import Gate, tint, wait_for  # noqa: E402
 
 OUT = SETTINGS["out"]
 PLUGIN_FOLDER = os.sep + os.path.join("plugins", "neural_hillshade") + os.sep
@@ -77,10 +78,19 @@ class Watch:
     def expect(self):
         self.drawn_at, self.started_at, self.rendered_at = None, None, None
 
+    def idle(self):
+        """No view shading, and none still to come of a burst of changes (the dock's quiet timer)."""
+        return self.view.running is None and not self.view.timer.isActive()
+
+    def until_ended(self, asked, what, seconds=120):
+        """Until a view numbered above `asked` (the dock's count before a change) has ended, the dock idle."""
+        yield from wait_for(lambda: self.view.count > asked and self.idle()
+                            and self.view.views[-1]["outcome"] != "shading", seconds, what)
+
     def until_rendered(self, what, seconds=120):
         """Until the newest view asked for is drawn and rendered (a view asked for earlier, by the dock's
         own resizing of the canvas say, may draw first)."""
-        yield from wait_for(lambda: self.rendered_at is not None and self.view.running is None
+        yield from wait_for(lambda: self.rendered_at is not None and self.idle()
                             and self.drawn_paths[-1:] == [self.view.views[-1]["path"]], seconds, what)
 
 
@@ -104,25 +114,41 @@ def describe(view, dem, canvas, name):
             "status": view.panel.status.text()}
 
 
+def files_of(view, entry):
+    """The files of a view in the session's folder: its own, and the partial one the core writes first."""
+    return [name for name in os.listdir(view.folder) if os.path.basename(entry["path"]) in name]
+
+
 def watch_a_view_cancelled(view, watch):
-    """A view, then a newer one once the first is shading: the first must be cancelled and never drawn."""
-    yield from wait_for(lambda: view.running is None, 120, "the view to be idle")
-    watch.expect()
-    view.refresh()
-    older = view.views[-1]
-    yield from wait_for(lambda: view.running is None or view.running.status() == QgsTask.TaskStatus.Running, 30,
-                        "the older view to start")
-    view.refresh()
+    """A view held mid-run, then a newer one: the first must stop, never draw and leave no file."""
+    from neural_hillshade.live_view_task import ShadingTask   # the plugin's, as QGIS loaded it
+    yield from wait_for(watch.idle, 120, "the view to be idle")
+    # the core asks whether to stop before and after each tile: at its second question, the older view
+    # has shaded a tile and begun its file; held there, it is mid-run however fast the machine
+    gate = Gate(at_call=2)
+    ShadingTask.test_hook_on_asked_to_stop = gate
+    try:
+        watch.expect()
+        view.refresh()
+        older = view.views[-1]
+        yield from wait_for(lambda: gate.reached.is_set() or view.running is None, 120, "the older view to be held")
+        held = gate.reached.is_set() and view.running is gate.held
+        files_while_held = files_of(view, older)
+        view.refresh()   # the newer view: cancels the older one, still held in its run
+    finally:
+        gate.released.set()
+        ShadingTask.test_hook_on_asked_to_stop = None
     yield from watch.until_rendered("the newer view")
     newer = view.views[-1]
     report["cancel"] = {"older": older, "newer": newer, "drawn": list(watch.drawn_paths),
-                        "older_file_left": os.path.exists(older["path"])}
+                        "held": held and gate.held.number == older["number"],
+                        "older_files_while_held": files_while_held, "older_files_left": files_of(view, older)}
 
 
 def pictures(view, dem, canvas, watch):
     """The README's: the dock beside the map filled with the DEM, then aerial perspective at 1."""
     view.panel.tones["contrast"].clear()
-    yield from wait_for(lambda: view.running is None, 120, "the view to be idle")
+    yield from wait_for(watch.idle, 120, "the view to be idle")
     centre, height = dem.extent().center(), dem.extent().height() * 0.95
     width = height * canvas.width() / canvas.height()
     watch.expect()
@@ -228,12 +254,13 @@ def test_scenario():
     report["dialog_input"] = shown.get("INPUT") in (dem.id(), dem.source())
     view.dialog.close()
 
+    asked = view.count
     view.panel.k_fields["k_min"].setText("2")
-    yield from wait_for(lambda: view.views[-1]["outcome"] not in ("shading",) and view.running is None, 60,
-                        "the view with K min 2 to end")
+    yield from watch.until_ended(asked, "the view with K min 2 to end")
     report["bad_value"] = {"outcome": view.views[-1]["outcome"], "status": view.panel.status.text()}
+    asked = view.count
     view.panel.k_fields["k_min"].setText("")
-    yield from wait_for(lambda: view.running is None and view.views[-1]["outcome"] != "shading", 60, "idle")
+    yield from watch.until_ended(asked, "the view with K min empty again to end")
 
     yield from watch_a_view_cancelled(view, watch)
     yield from watch_water(view, dem, canvas, watch)
@@ -270,8 +297,8 @@ def bench_scenario():
             fraction = (number % 6 + 0.5) / 6
             x = extent.xMinimum() + width / 2 + fraction * max(0.0, extent.width() - width)
             y = extent.yMaximum() - height / 2 - ((number * 5 % 6) + 0.5) / 6 * max(0.0, extent.height() - height)
-            yield from wait_for(lambda: view.running is None and not canvas.isDrawing(), 120, "quiet")
-            yield 0.3   # past the quiet time of the last change: this pan shades at once
+            # past the quiet time of the last change too: this pan shades at once
+            yield from wait_for(lambda: watch.idle() and not canvas.isDrawing(), 120, "quiet")
             watch.expect()
             started = time.perf_counter()
             canvas.setExtent(QgsRectangle(x - width / 2, y - height / 2, x + width / 2, y + height / 2))

@@ -1,8 +1,10 @@
 """What the scripts that drive a real desktop QGIS share (desktop_qgis.py, live_view_driver.py): a
 scenario is a generator that yields the seconds to wait, run step by step on QGIS's event loop; its
-report goes to FOLDER/report.json ("error" holds the traceback of a failure) and QGIS quits."""
+report goes to FOLDER/report.json ("error" holds the traceback of a failure) and QGIS quits. A Gate
+set as a test hook holds a task's thread where the scenario needs it held."""
 import json
 import os
+import threading
 import time
 import traceback
 
@@ -28,6 +30,26 @@ def wait_for(condition, seconds, what):
         if time.monotonic() > deadline:
             raise TimeoutError(f"waited {seconds} s for {what}")
         yield 0.2
+
+
+class Gate:
+    """A hook called in other threads: holds the first caller (its argument) at its `at_call`-th call until
+    released, at most HOLD_SECONDS (a script that failed must not hang QGIS)."""
+
+    HOLD_SECONDS = 120
+
+    def __init__(self, at_call):
+        self.at_call, self.held, self.calls = at_call, None, 0
+        self.reached, self.released = threading.Event(), threading.Event()
+
+    def __call__(self, caller):
+        if self.held is None:
+            self.held = caller
+        if caller is self.held:
+            self.calls += 1
+            if self.calls == self.at_call:
+                self.reached.set()
+                self.released.wait(self.HOLD_SECONDS)
 
 
 def tint(layer):
