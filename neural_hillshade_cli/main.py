@@ -1,5 +1,6 @@
 """The command `neural-hillshade DEM OUTPUT`: options, messages, exit status, and the run."""
 import argparse
+import contextlib
 import functools
 import os
 import re
@@ -9,15 +10,22 @@ import sys
 import tempfile
 import time
 
+from osgeo import gdal
+
 from relief_shading_plugin.core import (DEFAULT_MODEL, PARAMETERS, SHELL, Report, ShadeOptions, ShadingError,
                                         choose_model, gdal_exceptions, naming, plan_run, shade_dem,
-                                        shipped_models)
+                                        disk_space_checked, shipped_models)
 
 from .cog import assemble, mosaic, write_here
 
 PROG = "neural-hillshade"
 BAD_INPUT, FAILED, CANCELLED = 2, 1, 130
 BAR = 40   # characters of the progress bar on a terminal
+# what the COG takes beside the shading, in bytes a cell of it at most: the overviews the squares make
+# (a third) and the COG (its tiles and overviews, 4/3); on a cluster also the squares' own tiles of the
+# full resolution, where blocks do not start on the COG's tiles (1)
+COG = "the Cloud-Optimized GeoTIFF with the files it is made of"
+COG_HERE, COG_ON_A_CLUSTER = (1 / 3 + 4 / 3, COG), (1 / 3 + 4 / 3 + 1, COG)
 
 DESCRIPTION = """\
 Draws a Swiss-style relief shading of an elevation model (DEM) with a neural network trained on
@@ -214,22 +222,46 @@ def shade(args, report):
             if args.workers or args.scheduler:
                 from .cluster import ClusterRun   # dask only where a cluster is asked for
                 with ClusterRun(args.block_size, report, args.device, args.workers, args.scheduler) as run:
-                    plan = plan_run(dem, output, model, _options(args), report, folder, scan=run.scan)
-                    blocks, made = run.shade(plan, folder)
+                    plan = plan_run(dem, output, model, _options(args), report, folder, scan=run.scan,
+                                    made_of_shading=(COG_ON_A_CLUSTER,))
+                    cog = (folder, COG_ON_A_CLUSTER, plan.area.size)
+                    with _cog_space(*cog):   # the squares of the COG are tasks beside the blocks
+                        blocks, made = run.shade(plan, folder)
                 reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
                 parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
                 write = functools.partial(assemble, reference, parts, made)
             else:
-                write = functools.partial(write_here, shade_dem(dem, output, model, _options(args), report,
-                                                                folder).path)
+                shading = shade_dem(dem, output, model, _options(args), report, folder, made_of_shading=(COG_HERE,)).path
+                cog, write = (folder, COG_HERE, _cells(shading)), functools.partial(write_here, shading)
             report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews), its tiles copied as "
                         "they were shaded.")
             writing = time.perf_counter()
-            write(output, folder, report.progress)
+            with _cog_space(*cog):
+                write(output, folder, report.progress)
     finally:
         _remove(folder)
     report.info(f"Done in {time.perf_counter() - started:.1f} s, the Cloud-Optimized GeoTIFF in "
                 f"{time.perf_counter() - writing:.1f} s: wrote {output}.")
+
+
+def _cells(raster):
+    dataset = gdal.Open(raster)
+    return dataset.RasterXSize * dataset.RasterYSize
+
+
+@contextlib.contextmanager
+def _cog_space(folder, cog, cells):
+    """The COG's files written into the run's folder, of `cells` cells shaded: where one fails for want of
+    space, one line says so. A file of GDAL's that then fails to close is left to that line, not shown as
+    Python's "Exception ignored" traceback."""
+    per_cell, what = cog
+    shown = sys.unraisablehook
+    sys.unraisablehook = lambda unraisable: None if issubclass(unraisable.exc_type, RuntimeError) else shown(unraisable)
+    try:
+        with disk_space_checked(folder, per_cell * cells, what):
+            yield
+    finally:
+        sys.unraisablehook = shown
 
 
 def _one_line(error):

@@ -43,6 +43,26 @@ def crop_dem(source, path, col, row, width, height):
     return str(path)
 
 
+def tiled_copy(source, path):
+    """A copy of `source` as a GeoTIFF of 256 x 256 tiles, which it writes after its header, row by row."""
+    gdal.Translate(str(path), source, creationOptions=["TILED=YES"])
+    return str(path)
+
+
+def end_of_tiles(path, kept=0):
+    """Where the tiled GeoTIFF at `path` ends cut short after its header and its first `kept` tiles."""
+    dataset = gdal.Open(str(path))
+    band = dataset.GetRasterBand(1)
+    across = -(-dataset.RasterXSize // band.GetBlockSize()[0])
+    return int(band.GetMetadataItem(f"BLOCK_OFFSET_{kept % across}_{kept // across}", "TIFF"))
+
+
+def cut_short(path, kept=0):
+    """The tiled GeoTIFF at `path` cut short, its header intact: a download or a copy that stopped."""
+    os.truncate(path, end_of_tiles(path, kept))
+    return str(path)
+
+
 
 # A preview (EXTENT) shades its cells as the whole run does, to within this many grey levels at most and
 # on average: where the whole run blends two tiles, the preview may have one (README, "A quick preview").

@@ -10,10 +10,15 @@ import onnxruntime
 import pytest
 from onnx import TensorProto, helper
 
+from qgis.core import QgsProcessingException, QgsProcessingFeedback
+
 from onnx_graphs import METADATA, identity_crop, save
-from rasters import dem, read, write_dem
+from qgis_run import shade as shade_from_the_shell
+from rasters import cut_short, dem, end_of_tiles, read, tiled_copy, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import Cancelled, Report, ShadeOptions, ShadingError, load_model, shade_dem
+from test_processing import provider, run  # noqa: F401 (the registered provider, processing.run)
+from test_qgis_process import installed  # noqa: F401 (the packaged plugin for qgis_process)
 
 LAMBERT = "models/analytic_lambert.onnx"
 
@@ -259,3 +264,121 @@ def test_the_log_states_the_work_up_front_and_its_time_after_the_first_tile(san_
     plan = next(i for i, line in enumerate(report.infos) if line.startswith("Shading 769,671 cells:"))
     estimate = next(i for i, line in enumerate(report.infos) if line.startswith("The first tile took"))
     assert plan < estimate and "tiles on this computer" in report.infos[estimate]
+
+
+# Odd input that ended in a traceback, and the one sentence each now gets: {dem} is the DEM's path, the
+# parameters are named as the client names them (CELL_SIZE, --cell-size). The San Gabriel Mountains are
+# 1197 x 643 cells of 30 m: 35.9 x 19.3 km, so that cells of 9645 m give the smallest shading, 4 x 2 cells.
+SMALLEST = "too few for the network: its smallest shading of this DEM is 4 x 2 cells (at least 2 a side)"
+ODD_INPUTS = {
+    "one row": ({}, "The DEM {dem} has only 500 x 1 cells, too few to shade: a single row or column has no slope "
+                    "across it; choose a DEM of at least 2 x 2 cells."),
+    "one column": ({}, "The DEM {dem} has only 1 x 500 cells, too few to shade: a single row or column has no slope "
+                       "across it; choose a DEM of at least 2 x 2 cells."),
+    "cells of 100 km": ({"cell_size": 100000}, "{cell_size} 100000 m shades the DEM on only 1 x 1 cells, " + SMALLEST +
+                        ", at {cell_size} 9645 m; choose at most that."),
+    "600 times its cells": ({"cell_size": 18000}, "{cell_size} 18000 m shades the DEM on only 2 x 1 cells, " +
+                            SMALLEST + ", at {cell_size} 9645 m; choose at most that."),
+    "map of 1:1e9": ({"map_scale": 1000000000}, "{map_scale} 1:1,000,000,000 asks for cells of 100000 m, which shade "
+                     "the DEM on only 1 x 1 cells, " + SMALLEST + ", at {map_scale} 1:96,450,000; choose at most that."),
+    "cut short": ({}, "The DEM {dem} cannot be read from row 0, column 0 on: the file is damaged or incomplete, or its "
+                      "disk went away during the run; copy it again whole (or reconnect its disk) and shade again."),
+}
+
+
+def odd_input(case, folder):
+    """(the DEM, the options as ShadeOptions' fields) of a case of ODD_INPUTS, made in `folder`."""
+    options, _ = ODD_INPUTS[case]
+    if case in ("one row", "one column"):
+        ramp = np.linspace(100, 600, 500)[None, :]
+        return write_dem(folder / "line.tif", ramp if case == "one row" else ramp.T), options
+    if case == "cut short":
+        return cut_short(tiled_copy(dem("san_gabriel_mountains_30m"), folder / "cut.tif")), options
+    return dem("san_gabriel_mountains_30m"), options
+
+
+def sentence(case, source, names):
+    """The sentence of a case, its parameters named by names(field)."""
+    return ODD_INPUTS[case][1].format(dem=source, cell_size=names("cell_size"), map_scale=names("map_scale"))
+
+
+def processing_name(field):
+    return field.upper()
+
+
+@pytest.mark.parametrize("case", ODD_INPUTS)
+def test_odd_input_gets_one_sentence(case, tmp_path, out_dir):
+    source, options = odd_input(case, tmp_path)
+    output = out_dir / "out.tif"
+    with pytest.raises(ShadingError) as refused:
+        shade_dem(source, str(output), LAMBERT, ShadeOptions(**options))
+    assert str(refused.value) == sentence(case, source, processing_name) and not output.exists()
+
+
+@pytest.mark.parametrize("options", [{"cell_size": 9645}, {"map_scale": 96450000}], ids=["cell_size", "map_scale"])
+def test_the_smallest_shading_named_is_made(san_gabriel, out_dir, options):
+    shade_dem(san_gabriel, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(**options))
+    assert read(out_dir / "out.tif")[0].shape == (2, 4)
+
+
+@pytest.mark.parametrize("case", ODD_INPUTS)
+def test_odd_input_gets_one_sentence_in_qgis(provider, case, tmp_path, out_dir):  # noqa: F811
+    source, options = odd_input(case, tmp_path)
+    parameters = {processing_name(field): value for field, value in options.items()}
+    with pytest.raises(QgsProcessingException) as refused:
+        run({"INPUT": source, "MODEL_FILE": LAMBERT, **parameters, "OUTPUT": str(out_dir / "out.tif")})
+    assert str(refused.value) == sentence(case, source, processing_name)
+
+
+@pytest.mark.parametrize("case", ["one row", "cells of 100 km", "map of 1:1e9", "cut short"])
+def test_odd_input_gets_one_sentence_from_qgis_process(installed, case, tmp_path, out_dir):  # noqa: F811
+    source, options = odd_input(case, tmp_path)
+    parameters = {processing_name(field): value for field, value in options.items()}
+    done, _ = shade_from_the_shell({"INPUT": source, "MODEL_FILE": LAMBERT, **parameters,
+                                    "OUTPUT": str(out_dir / "out.tif")}, *installed, check=False)
+    said = done.stdout + done.stderr
+    # (QGIS's own loading of the layer may print GDAL's lines about a damaged file before it)
+    assert done.returncode != 0 and sentence(case, source, processing_name) in said and "Traceback" not in said
+
+
+class CutsTheDemShort(Report):
+    """Cuts the tiled DEM at `path` short once the run is planned, as a share that goes away would."""
+
+    def __init__(self, path):
+        self.path, self.end = path, end_of_tiles(path)
+
+    def info(self, message):
+        if message.startswith("Shading "):
+            os.truncate(self.path, self.end)
+
+
+MID_RUN = ("The DEM {dem} cannot be read from row 0, column 0 on: the file is damaged or incomplete, or its disk "
+           "went away during the run; copy it again whole (or reconnect its disk) and shade again.")
+
+
+@pytest.mark.parametrize("cell_size", [None, 45.0], ids=["its own cells", "resampled"])
+def test_a_dem_that_goes_away_during_the_run_gets_one_sentence(tmp_path, out_dir, cell_size):
+    """Planned on the whole DEM, then cut short: the shading's reads (of a resampled DEM: its VRT's) fail."""
+    source = tiled_copy(dem("san_gabriel_mountains_30m"), tmp_path / "dem.tif")
+    with pytest.raises(ShadingError) as refused:
+        shade_dem(source, str(out_dir / "out.tif"), LAMBERT, ShadeOptions(cell_size=cell_size), CutsTheDemShort(source))
+    assert str(refused.value) == MID_RUN.format(dem=source)
+
+
+def test_a_dem_that_goes_away_during_the_run_gets_one_sentence_in_qgis(provider, tmp_path, out_dir):  # noqa: F811
+    source = tiled_copy(dem("san_gabriel_mountains_30m"), tmp_path / "dem.tif")
+    cut = CutsTheDemShort(source)
+
+    class Feedback(QgsProcessingFeedback):
+        def pushInfo(self, message):  # noqa: N802 (QGIS's name)
+            cut.info(message)
+
+    with pytest.raises(QgsProcessingException) as refused:
+        run({"INPUT": source, "MODEL_FILE": LAMBERT, "OUTPUT": str(out_dir / "out.tif")}, Feedback())
+    assert str(refused.value) == MID_RUN.format(dem=source)
+
+
+def test_a_damaged_dem_names_the_first_cells_it_cannot_read(tmp_path, out_dir):
+    """Cut after its first row of tiles (5 of 256 x 256 cells across): the cells from row 256 on are gone."""
+    source = cut_short(tiled_copy(dem("san_gabriel_mountains_30m"), tmp_path / "cut.tif"), kept=5)
+    fails(source, out_dir, "cannot be read from row 256, column 0 on: the file is damaged or incomplete")

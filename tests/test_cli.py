@@ -10,8 +10,9 @@ import pytest
 from osgeo import gdal
 from osgeo_utils.samples.validate_cloud_optimized_geotiff import validate
 
-from rasters import crop_dem, read
+from rasters import crop_dem, end_of_tiles, read, tiled_copy
 from relief_shading_plugin.core import ShadeOptions, shade_dem
+from test_bad_input import MID_RUN, ODD_INPUTS, odd_input, sentence
 
 COMMAND = os.path.join(os.path.dirname(sys.executable), "neural-hillshade")
 LAMBERT = "models/analytic_lambert.onnx"
@@ -199,14 +200,58 @@ def test_the_output_is_never_the_model(piece, tmp_path, models):
     assert model.read_bytes() == before and os.listdir(tmp_path) == ["model.tif"]
 
 
-def test_a_failure_is_one_line_and_exit_status_1(piece, tmp_path, out_dir):
+def cli_meanwhile(when, action, *args):
+    """Run the command in a process of its own where `action` (a line of Python) runs when the log prints a
+    line that starts with `when`: what another program or the network does in the middle of a run."""
+    code = "\n".join(("import contextlib, os, shutil, sys", "from neural_hillshade_cli import main",
+                      "log = main.TerminalReport.info", "def info(self, message):", "    log(self, message)",
+                      f"    if message.startswith({when!r}):", f"        {action}", "main.TerminalReport.info = info",
+                      "sys.exit(main.main(sys.argv[1:]))"))
+    return subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, timeout=300)
+
+
+def one_sentence(done, sentence, out_dir):
+    """Exit status 2, the one line "neural-hillshade: error: <sentence>" on stderr, no output."""
+    assert done.returncode == 2 and done.stderr == f"neural-hillshade: error: {sentence}\n", done.stderr
+    assert not (out_dir / "out.tif").exists()
+
+
+def shell_name(field):
+    return "--" + field.replace("_", "-")
+
+
+@pytest.mark.parametrize("case", ODD_INPUTS)
+def test_odd_input_gets_one_sentence(case, tmp_path, out_dir):
+    source, options = odd_input(case, tmp_path)
+    flags = [text for field, value in options.items() for text in (shell_name(field), value)]
+    done = cli("--model-file", LAMBERT, *flags, source, out_dir / "out.tif")
+    one_sentence(done, sentence(case, source, shell_name), out_dir)
+
+
+def test_a_dem_that_goes_away_during_the_run_gets_one_sentence(piece, tmp_path, out_dir):
+    """Planned on the whole DEM, then cut short: the shading's reads fail."""
+    source = tiled_copy(piece, tmp_path / "dem.tif")
+    done = cli_meanwhile("Shading ", f"os.truncate({source!r}, {end_of_tiles(source)})",
+                         "--model-file", LAMBERT, source, out_dir / "out.tif")
+    one_sentence(done, MID_RUN.format(dem=source), out_dir)
+
+
+def test_a_vrt_that_loses_a_file_names_it(piece, tmp_path, out_dir):
     """A DEM whose second half is missing (a VRT of two files, one deleted): GDAL fails while reading."""
     halves = [crop_dem(piece, tmp_path / f"{side}.tif", col, 0, 350, 400) for side, col in (("west", 0), ("east", 350))]
     gdal.BuildVRT(str(tmp_path / "dem.vrt"), halves)
     os.remove(halves[1])
     done = cli("--model-file", LAMBERT, tmp_path / "dem.vrt", out_dir / "out.tif")
-    assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
-    assert done.stderr.startswith("neural-hillshade: failed: ") and "east.tif" in done.stderr
+    one_sentence(done, f"The DEM {tmp_path / 'dem.vrt'} cannot be read from row 0, column 256 on in its file "
+                       f"{halves[1]}: the file is damaged or incomplete, or its disk went away during the run; copy "
+                       "it again whole (or reconnect its disk) and shade again.", out_dir)
+
+
+def test_any_other_failure_is_one_line_and_exit_status_1(piece, out_dir):
+    """A fault of the command itself (its COG writer gone), not of the input: one line, exit status 1."""
+    done = cli_meanwhile("Shading ", "main.write_here = None", "--model-file", LAMBERT, piece, out_dir / "out.tif")
+    assert done.returncode == 1, done.stderr
+    assert done.stderr == "neural-hillshade: failed: the first argument must be callable\n"
     assert not (out_dir / "out.tif").exists()
 
 

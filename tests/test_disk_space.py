@@ -1,21 +1,25 @@
-"""A full disk: one line naming the folder and the space the output needs, in the core, in QGIS and on
-the command line, before the work where the size is known and when the disk fills during it; nothing
-left behind. Real full disks are small tmpfs mounts (root only); the core check also by a fake disk."""
+"""A full disk: one line naming the folder the user chose and the space the run needs, in the core, in
+QGIS and on the command line: before the work for all the files of the run together, and when the
+disk fills during it, for the output and for a temporary file alike; nothing left behind. Real full
+disks are small tmpfs mounts (root only); the core's checks also by a fake disk."""
 import contextlib
 import os
 import shutil
 import subprocess
+import tempfile
 
 import pytest
 from qgis.core import QgsProcessingException
 
 from rasters import crop_dem, dem
-from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, raster_io, shade_dem
-from test_cli import cli
+from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, shade_dem, space
+from test_cli import cli, cli_meanwhile
 from test_processing import provider, run  # noqa: F401 (the registered provider, processing.run)
+from test_water import LAKE, box, polygons, terrain
 
 LAMBERT = "models/analytic_lambert.onnx"
 NOT_ENOUGH = r"Not enough space in {folder}: the shading of 160 x 120 cells needs up to 0\.0 MB there"
+FILL = "with contextlib.suppress(OSError), open({path!r}, 'wb') as other: other.write(bytes(shutil.disk_usage({disk!r}).free))"
 
 
 @pytest.fixture
@@ -50,16 +54,21 @@ class FillsTheDisk(Report):
                 other.flush()
 
 
+def free_in(folder, free, monkeypatch):
+    """`folder` seen by the space checks as a disk with `free` bytes free."""
+    real = shutil.disk_usage
+    monkeypatch.setattr(space.shutil, "disk_usage", lambda path: real(path)._replace(free=free)
+                        if os.path.samefile(path, folder) else real(path))
+
+
 def test_the_core_refuses_before_the_work_when_the_space_is_short(small_dem, tmp_path, monkeypatch):
     folder = tmp_path / "out"
     folder.mkdir()
-    real = shutil.disk_usage
-    monkeypatch.setattr(raster_io.shutil, "disk_usage", lambda path: real(path)._replace(free=19199)
-                        if os.path.samefile(path, folder) else real(path))
+    free_in(folder, 19199, monkeypatch)
     with pytest.raises(ShadingError, match=NOT_ENOUGH.format(folder=folder) + r" and 0\.0 MB are free"):
         shade_dem(small_dem, str(folder / "shading.tif"), LAMBERT)
     assert os.listdir(folder) == []
-    monkeypatch.setattr(raster_io.shutil, "disk_usage", lambda path: real(path)._replace(free=19200))
+    free_in(folder, 19200, monkeypatch)
     shade_dem(small_dem, str(folder / "shading.tif"), LAMBERT)   # just enough
     assert os.listdir(folder) == ["shading.tif"]
 
@@ -83,6 +92,79 @@ def test_the_command_line_says_it_in_one_line(small_dem, tmp_path):
     with tiny_disk(tmp_path / "disk", "16k") as disk:
         done = cli(small_dem, disk / "shading.tif", "--model-file", LAMBERT)
         assert done.returncode == 2 and os.listdir(disk) == []
-        last = done.stderr.strip().splitlines()[-1]
-        assert last.startswith("neural-hillshade: error: Not enough space in ") and "MB are free" in last
-        assert "ERROR" not in done.stderr and "Traceback" not in done.stderr
+        assert done.stderr.startswith(f"neural-hillshade: error: Not enough space in {disk}: ")   # not its run folder
+        assert done.stderr.count("\n") == 1 and "MB are free" in done.stderr
+
+
+def test_the_files_of_a_run_are_checked_together_before_the_work(tmp_path, monkeypatch):
+    """The shading (14,400 bytes), the DEM's copy with its holes filled (one tile of 256 x 256 cells of 32
+    bits: 262,144) and the water mask (57,600), with the temporary folder on the output's disk."""
+    source, _ = terrain(tmp_path, holes=(slice(0, 5), slice(0, 5)))
+    lake = polygons(tmp_path, [box(LAKE[0].start, LAKE[0].stop, LAKE[1].start, LAKE[1].stop)])
+    folder = tmp_path / "out"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    free_in(folder, 334143, monkeypatch)
+    with pytest.raises(ShadingError) as refused:
+        shade_dem(source, str(folder / "shading.tif"), LAMBERT, ShadeOptions(water=lake))
+    assert str(refused.value) == (
+        f"Not enough space in {folder}: the shading of 120 x 120 cells, together with the DEM's copy with its holes "
+        "filled and the water mask, needs up to 0.3 MB there and 0.3 MB are free. Free some space or choose a "
+        "folder on another disk.")
+    assert os.listdir(folder) == []
+    free_in(folder, 334144, monkeypatch)
+    shade_dem(source, str(folder / "shading.tif"), LAMBERT, ShadeOptions(water=lake))
+    assert os.listdir(folder) == ["shading.tif"]
+
+
+class LeavesTheFillNoRoom(Report):
+    """Once the run is planned, leaves as much room on `disk` as the DEM's copy with its holes filled
+    takes (a tile of 256 x 256 cells of 32 bits): not enough for the file's header besides."""
+
+    def __init__(self, disk):
+        self.disk = disk
+
+    def info(self, message):
+        if message.startswith("Shading "):
+            free = shutil.disk_usage(self.disk).free
+            with open(self.disk / "other program", "wb") as other:
+                other.write(bytes(free - 4 * 256 * 256))
+
+
+def test_a_temporary_file_that_fills_the_disk_gets_the_same_line(small_dem, tmp_path):
+    """The DEM's copy with its holes filled, in the hidden run folder of the command line: the line names
+    the folder that holds it."""
+    from osgeo import gdal
+    holes = gdal.Open(small_dem, gdal.GA_Update)
+    holes.GetRasterBand(1).SetNoDataValue(float(holes.ReadAsArray()[0, 0]))
+    holes = None
+    with tiny_disk(tmp_path / "disk", "1m") as disk:
+        run_folder = disk / ".shading.tif.partial"
+        run_folder.mkdir()
+        with pytest.raises(ShadingError) as refused:
+            shade_dem(small_dem, str(disk / "shading.tif"), LAMBERT, None, LeavesTheFillNoRoom(disk), run_folder)
+        assert str(refused.value).startswith(f"Not enough space in {disk}: the DEM's copy with its holes filled "
+                                             "needs up to 0.3 MB there and 0.0 MB are free.")
+        assert not (disk / "shading.tif").exists()
+
+
+def test_the_command_line_counts_its_cog_before_the_work(small_dem, tmp_path):
+    """40 KB hold the shading (19,200 bytes at most) but not the COG made of it besides (32,000)."""
+    with tiny_disk(tmp_path / "disk", "40k") as disk:
+        done = cli(small_dem, disk / "shading.tif", "--model-file", LAMBERT)
+        assert done.returncode == 2 and os.listdir(disk) == []
+        assert done.stderr == (f"neural-hillshade: error: Not enough space in {disk}: the shading of 160 x 120 "
+                               "cells, together with the Cloud-Optimized GeoTIFF with the files it is made of, needs "
+                               "up to 0.1 MB there and 0.0 MB are free. Free some space or choose a folder on another "
+                               "disk.\n")
+
+
+def test_the_command_line_says_it_when_its_cog_fills_the_disk(small_dem, tmp_path):
+    with tiny_disk(tmp_path / "disk", "1m") as disk:
+        done = cli_meanwhile("Writing the Cloud-Optimized GeoTIFF", FILL.format(path=str(disk / "other"), disk=str(disk)),
+                             "--model-file", LAMBERT, small_dem, disk / "shading.tif")
+        assert done.returncode == 2 and os.listdir(disk) == ["other"]
+        assert done.stderr.startswith(f"neural-hillshade: error: Not enough space in {disk}: the Cloud-Optimized "
+                                      "GeoTIFF with the files it is made of needs up to 0.0 MB there and 0.0 MB are "
+                                      "free."), done.stderr
+        assert done.stderr.count("\n") == 1

@@ -87,19 +87,33 @@ def test_the_tones_are_the_whole_dems_at_any_cells_and_extent(tmp_path, cell_siz
     assert result.z_range == (values[valid].min(), values[valid].max())
 
 
-def test_a_part_of_the_resampled_dem_reads_as_in_the_whole(tmp_path):
-    """The resampled DEM is a VRT whose cells are resampled where read: a block read alone has the values
-    it has in the whole (so a view resamples only its own cells), those of GDAL's cubic warp inside."""
-    source = dem("mongon_desert_hills_30m")   # float elevations: no rounding in the warp
+def _resampled_part_whole_and_warped(source, cells, folder):
+    """Of the DEM at `source` resampled onto the grid of `cells` metres: a block of 30 x 40 cells read
+    from a VRT of its own, the whole from another, and GDAL's cubic warp of the DEM onto the grid.
+    Arrays only: a failure's traceback keeps no dataset past QGIS's exit, which closes them all."""
     dataset = gdal.Open(source)
-    grid = shading_grid(native_grid(dataset), ground_cells(dataset), 40.0)
-    vrt = resampled(dataset, 1, grid, str(tmp_path))
+    grid = shading_grid(native_grid(dataset), ground_cells(dataset), cells)
+    for name in ("part", "whole"):
+        (folder / name).mkdir()
+    alone, vrt = (resampled(dataset, 1, grid, str(folder / name)) for name in ("part", "whole"))
+    part = alone.GetRasterBand(1).ReadAsArray(17, 23, 40, 30)
     whole = vrt.GetRasterBand(1).ReadAsArray()
-    part = vrt.GetRasterBand(1).ReadAsArray(17, 23, 40, 30)
-    assert np.array_equal(part, whole[23:53, 17:57])
     warped = gdal.Warp("", dataset, format="MEM", outputBounds=grid.bounds, width=grid.width, height=grid.height,
                        resampleAlg="cubic", outputType=gdal.GDT_Float32).ReadAsArray()
-    assert np.array_equal(whole[3:-3, 3:-3], warped[3:-3, 3:-3])
+    return part, whole, warped
+
+
+def test_a_part_of_the_resampled_dem_reads_as_in_the_whole(tmp_path):
+    """The resampled DEM is a VRT whose cells are resampled where read: a block read alone has the values
+    it has in the whole (so a view resamples only its own cells), close to GDAL's cubic warp. Not equal
+    to it: two code paths of GDAL, which agree on GDAL 3.6 and differ by 0.15 m on average on GDAL 3.13
+    (4 m at most); the warp a tenth of a cell misplaced is 0.8 m away on average, nearest neighbours
+    2.7 m."""
+    source = dem("mongon_desert_hills_30m")   # float elevations: no rounding in the warp; 856 m of relief
+    part, whole, warped = _resampled_part_whole_and_warped(source, 40.0, tmp_path)
+    assert np.array_equal(part, whole[23:53, 17:57])
+    apart = np.abs(whole - warped)[3:-3, 3:-3]   # the warp's edges see no cells beyond the DEM
+    assert apart.mean() < 0.3 and apart.max() < 0.01 * (whole.max() - whole.min())
 
 
 def test_a_zoomed_out_view_reads_the_pyramid_built_once(tmp_path):

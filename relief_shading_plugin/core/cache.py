@@ -3,7 +3,13 @@ scan (its elevation range), its pyramid of overviews and the water burnt on each
 keeps one for all its views, so that a view does only the work that its own cells need.
 
 Entries are keyed by the file and its version (size and modification time): a DEM or a model
-rewritten on disk is read again."""
+rewritten on disk is read again.
+
+It keeps files and plain values, never an open GDAL dataset: each run opens its own and closes them
+as it ends. QgsApplication.exitQgis() closes every dataset GDAL has open, and a Python handle still
+held on one then crashes the interpreter as it exits (a script or a test session that keeps a cache,
+as the live view does, past QGIS's exit)."""
+import copy
 import hashlib
 import os
 import shutil
@@ -59,9 +65,10 @@ class ShadingCache:
 
     def water(self, dem, options, grid, burn):
         """The water of `options` (WATER, its layer, as nodata) on `grid` of the DEM at `dem`, burnt by
-        burn(folder) once per version of both files, into a folder that lasts as long as the cache."""
+        burn(folder) once per version of both files, into a folder that lasts as long as the cache. Each
+        run gets a copy of its own: the handle on the mask that a Water opens when read is the run's."""
         key = (_version(dem), _version(options.water), options.water_layer, options.water_nodata, grid)
-        return self._kept(self._water, key, lambda: burn(self._scratch_folder()))
+        return copy.copy(self._kept(self._water, key, lambda: burn(self._scratch_folder())))
 
     def _scratch_folder(self):
         with self._lock:
@@ -71,17 +78,19 @@ class ShadingCache:
 
     def pyramid(self, dataset, band, native, grid):
         """Band `band` of `dataset` with overviews (a VRT beside its .ovr in the folder, made once per
-        version of the DEM), to resample from where the grid's cells are at least PYRAMID_FACTOR times
-        the DEM's; None where they are finer, where the DEM has overviews of its own (GDAL reads
-        those) or where there is no folder."""
+        version of the DEM and opened for each run: the caller's own dataset), to resample from where
+        the grid's cells are at least PYRAMID_FACTOR times the DEM's; None where they are finer, where
+        the DEM has overviews of its own (GDAL reads those) or where there is no folder."""
         coarser = min(grid.cell_x / native.cell_x, grid.cell_y / native.cell_y)
         if self.folder is None or coarser < PYRAMID_FACTOR or \
                 dataset.GetRasterBand(band).GetOverviewCount():
             return None
         key = (_version(dataset.GetDescription()), band)
-        return self._kept(self._pyramids, key, lambda: self._build(dataset, band, key))
+        path = self._kept(self._pyramids, key, lambda: self._build(dataset, band, key))
+        return path and gdal.Open(path)
 
     def _build(self, dataset, band, key):
+        """The path of the pyramid's VRT (None: the DEM is too small for any level)."""
         levels, side = [], min(dataset.RasterXSize, dataset.RasterYSize)
         while side // 2 ** (len(levels) + 1) >= SMALLEST_LEVEL:
             levels.append(2 ** (len(levels) + 1))
@@ -101,12 +110,15 @@ class ShadingCache:
                     raise
             finally:
                 shutil.rmtree(building, ignore_errors=True)
-        return gdal.Open(os.path.join(folder, "dem.vrt"))
+        return os.path.join(folder, "dem.vrt")
 
 
 def _overviews(dataset, levels):
-    """Averaged overviews in an external .ovr, compressed: a third as many cells as the DEM."""
-    options = {"COMPRESS_OVERVIEW": "DEFLATE", "PREDICTOR_OVERVIEW": "3"}
+    """Averaged overviews in an external .ovr, compressed: a third as many cells as the DEM. The
+    floating-point predictor for float elevations, differences for integer ones (GDAL 3.13 refuses
+    the floating-point predictor on an integer band)."""
+    floating = gdal.GetDataTypeName(dataset.GetRasterBand(1).DataType).startswith("Float")
+    options = {"COMPRESS_OVERVIEW": "DEFLATE", "PREDICTOR_OVERVIEW": "3" if floating else "2"}
     previous = {name: gdal.GetConfigOption(name) for name in options}
     try:
         for name, value in options.items():

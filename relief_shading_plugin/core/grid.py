@@ -6,8 +6,10 @@ from osgeo import osr
 
 from .errors import ShadingError
 from .parameters import named
+from .scale import scale_for_cell_size
 
 SQUARE_TOLERANCE = 0.01   # cells whose ground sides differ by less than 1 % count as square
+SMALLEST_SHADING = 2      # cells a side: the fewest that have a slope across them
 
 
 @dataclass(frozen=True)
@@ -90,13 +92,42 @@ def shading_grid(native, cells, cell_size_m=None):
         if square:
             return native
         cell_size_m = min(cells.x_m, cells.y_m)
-    width_m, height_m = native.width * cells.x_m, native.height * cells.y_m
+    width_m, height_m = _ground_extent(native, cells)
     columns = max(1, int(round(width_m / cell_size_m)))
     rows = max(1, int(round(height_m / cell_size_m)))
     if columns == native.width and rows == native.height:
         return native
     return Grid(native.x0, native.y0, native.cell_x * native.width / columns,
                 native.cell_y * native.height / rows, columns, rows)
+
+
+def _ground_extent(native, cells):
+    """(width, height) of a raster on the ground, in metres."""
+    return native.width * cells.x_m, native.height * cells.y_m
+
+
+def _coarsest_cell_size(native, cells, cells_a_side):
+    """The coarsest cell size in metres at which the shading grid keeps `cells_a_side` cells along the
+    raster's shorter side."""
+    return min(_ground_extent(native, cells)) / cells_a_side
+
+
+def refuse_too_coarse(grid, native, cells, cell_size, map_scale):
+    """Refuse cells so coarse that the shading `grid` has fewer than SMALLEST_SHADING cells a side,
+    naming the coarsest CELL_SIZE (or MAP_SCALE, where it chose the cells of `cell_size` m) that the
+    network shades."""
+    if min(grid.width, grid.height) >= SMALLEST_SHADING:
+        return
+    coarsest = _coarsest_cell_size(native, cells, SMALLEST_SHADING)
+    smallest = shading_grid(native, cells, coarsest)
+    if map_scale is None:
+        asked, fix = f"{named('cell_size')} {cell_size:.6g} m shades", f"{named('cell_size')} {coarsest:.4g} m"
+    else:
+        asked = f"{named('map_scale')} 1:{map_scale:,.0f} asks for cells of {cell_size:.6g} m, which shade"
+        fix = f"{named('map_scale')} 1:{scale_for_cell_size(coarsest):,.0f}"
+    raise ShadingError(f"{asked} the DEM on only {grid.width} x {grid.height} cells, too few for the network: its "
+                       f"smallest shading of this DEM is {smallest.width} x {smallest.height} cells (at least "
+                       f"{SMALLEST_SHADING} a side), at {fix}; choose at most that.")
 
 
 def metres_per_cell(grid, native, cells):

@@ -7,14 +7,16 @@ import os
 from dataclasses import dataclass
 from typing import Optional
 
+from .dem_checks import DemFile
 from .errors import ShadingError
-from .grid import Grid, ground_cells, metres_per_cell, native_grid, shading_grid
+from .grid import Grid, ground_cells, metres_per_cell, native_grid, refuse_too_coarse, shading_grid
 from .lattice import EXTENT_CONTEXT, SAMPLING_MARGIN, area_windows, choose_tiles, pooling_blend, read_region
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range
 from .parameters import named, parameter_named
-from .raster_io import PlannedElevations, resampled
+from .raster_io import FILLED, PlannedElevations, filled_bytes, filled_region, resampled, shading_space
 from .rotation import Rotation
 from .scale import cell_size_from_scale
+from .space import check_space, disk_space_checked
 from .tiling import TileGeometry
 from .tone import NEUTRAL, Tone, check_controls
 from .water import Water, water_bodies
@@ -23,10 +25,24 @@ from .windows import Window, from_bounds, window_grid
 CELL_SIZE_WARNING_RATIO = 10
 MAX_REFINEMENT = 4          # CELL_SIZE may be at most this many times finer than the DEM's cells
 SMALLEST_MEANINGFUL = 32    # cells a side below which the network sees too little terrain
+WATER_MASK_BYTES = 4        # a cell of the water mask on the grid (water.py's, 32 bits) at most
+WATER_MASK = "the water mask"
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """Where a run writes, so that its space is checked as a whole before the work: the shading (its
+    file or, on a cluster, its blocks) in `shading`; the DEM's copy with its holes filled in `filled`
+    (None: by the processes that shade, on their own disks); the water mask in the run's folder; and
+    the files that the caller makes of the shading beside it, (bytes a cell at most, what) each."""
+    shading: str
+    filled: Optional[str] = None
+    made_of_shading: tuple = ()
 
 
 @dataclass(frozen=True)
 class ShadingPlan:
+    dem: DemFile         # the DEM, whose cells a failed read names
     source: str          # the raster that is read: the DEM, or a warped VRT of it on the grid
     band: int
     model_path: str      # the model file that runs (the int8 sibling where that was chosen)
@@ -125,12 +141,14 @@ def _cell_size_warning(cells, cell_m, info):
 def _grid(dataset, options, info, report):
     """The shading grid and its cells' side in metres, from CELL_SIZE or MAP_SCALE, checked."""
     native, cells = native_grid(dataset), ground_cells(dataset)
-    cell_size = options.cell_size
+    cell_size, map_scale = options.cell_size, None
     if cell_size is None and options.map_scale is not None:
         cell_size, reason = cell_size_from_scale(options.map_scale, min(cells.x_m, cells.y_m))
+        map_scale = options.map_scale if cell_size else None   # the scale chose the cells
         report.info(reason)
     _cell_size_checks(cell_size, cells)
     grid = shading_grid(native, cells, cell_size)
+    refuse_too_coarse(grid, native, cells, cell_size, map_scale)
     cell_m = metres_per_cell(grid, native, cells)
     warning = _cell_size_warning(cells, cell_m, info)
     if warning:
@@ -145,8 +163,9 @@ def _grid(dataset, options, info, report):
 
 
 def _water(options, grid, projection, elevations, workdir, report):
-    water = water_bodies(options.water, options.water_layer, options.water_nodata, grid, projection, elevations,
-                         workdir, report.cancelled)
+    with disk_space_checked(workdir, WATER_MASK_BYTES * grid.width * grid.height, WATER_MASK):
+        water = water_bodies(options.water, options.water_layer, options.water_nodata, grid, projection, elevations,
+                             workdir, report.cancelled)
     if water is None:
         report.warning(f"No polygon of {named('water')} {options.water} lies on the DEM: nothing is shaded as "
                        "water. Check that the polygons cover the DEM's area.")
@@ -157,24 +176,42 @@ def _water(options, grid, projection, elevations, workdir, report):
     return water
 
 
-def _elevations(dataset, options, grid, native, workdir, scan, report, cache):
-    """(the source read, its band, the DEM's scan, the water on the grid): the DEM, or a VRT of it
-    resampled onto the grid (see raster_io.resampled). The scan, by scan(path, band, height, width), is
-    of the DEM's own cells: the whole DEM's elevation range, whatever the cells and the extent shaded,
-    so that a preview or a view of the canvas has the tones of the whole run. `cache`: a ShadingCache
-    that keeps the scan, the pyramid and the water for the next run, or None."""
-    path = dataset.GetDescription()
-    raster = (path, options.band, native.height, native.width)
+def _source(dataset, options, grid, native, workdir, scan, cache):
+    """(the source read, its band, the DEM's scan): the DEM, or a VRT of it resampled onto the grid (see
+    raster_io.resampled). The scan, by scan(path, band, height, width), is of the DEM's own cells: the
+    whole DEM's elevation range, whatever the cells and the extent shaded, so that a preview or a view
+    of the canvas has the tones of the whole run. `cache`: a ShadingCache that keeps the scan and the
+    pyramid for the next run, or None."""
+    raster = (dataset.GetDescription(), options.band, native.height, native.width)
     scanned = cache.scan(*raster, scan) if cache else scan(*raster)
     pyramid = cache and cache.pyramid(dataset, options.band, native, grid)
-    source, band = (dataset, options.band) if grid == native else \
-        (resampled(dataset, options.band, grid, workdir, pyramid), 1)
-    elevations = PlannedElevations(source, band, scanned)   # reads nothing but the shores of water
+    if grid == native:
+        return dataset, options.band, scanned
+    return resampled(dataset, options.band, grid, workdir, pyramid), 1, scanned
+
+
+def _burnt_water(dataset, options, grid, source, scanned, workdir, report, cache):
+    """The water on the grid (None: no WATER, or none on the DEM), burnt into `workdir`, or once into the
+    folder of `cache` (a ShadingCache) for the runs after."""
     if options.water is None:
-        return source.GetDescription(), band, scanned, None
+        return None
+    elevations = PlannedElevations(*source, DemFile.of(dataset, options.band), scanned)   # reads only the shores
     burn = lambda folder: _water(options, grid, dataset.GetProjection(), elevations, folder, report)  # noqa: E731
-    water = cache.water(path, options, grid, burn) if cache else burn(workdir)
-    return source.GetDescription(), band, scanned, water
+    return cache.water(dataset.GetDescription(), options, grid, burn) if cache else burn(workdir)
+
+
+def _check_space(files, workdir, grid, area, region, missing, water):
+    """The files of the run checked together before the work (space.check_space): the shading, what the
+    caller makes of it, the DEM's copy with its holes filled (where it has `missing` cells) and the
+    water mask (where `water` is burnt for this run: a cache keeps its own)."""
+    needed = [(files.shading, *shading_space(area.height, area.width))]
+    needed += [(files.shading, per_cell * area.size, what) for per_cell, what in files.made_of_shading]
+    if files.filled and missing:
+        top, left, bottom, right = filled_region(region, grid.height, grid.width)
+        needed.append((files.filled, filled_bytes(bottom - top, right - left), FILLED))
+    if water:
+        needed.append((workdir, WATER_MASK_BYTES * grid.width * grid.height, WATER_MASK))
+    check_space(needed)
 
 
 def _ranges(info, options, scanned, cell_m, report):
@@ -228,29 +265,34 @@ def _describe_area(area, grid, tile_count, tiles):
             "computed by the network (the time it takes follows from the first tile).")
 
 
-def plan_shading(dataset, model, options, report, workdir, scan, cache=None):
+def plan_shading(dataset, model, options, report, workdir, files, scan, cache=None):
     """Decide the run for the whole raster of `dataset` (open_elevation) with `model` (load_model), both
-    checked: the grid, the elevation range, the K range, the rotation, the tiles and the area. The
-    warped VRT of a resampled DEM, and the water's raster, go into `workdir`. `scan(path, band, height,
-    width)` scans the DEM (in this process or split over many, see raster_io.scan_area) and returns
-    (lowest, highest elevation, nodata cells). `cache`: a ShadingCache that keeps the scan, the DEM's
-    pyramid and the water between runs, or None. Returns the ShadingPlan."""
+    checked: the grid, the elevation range, the K range, the rotation, the tiles and the area, and the
+    space of the run's `files` (RunFiles) before it writes any. The warped VRT of a resampled DEM, and
+    the water's raster, go into `workdir`. `scan(path, band, height, width)` scans the DEM (in this
+    process or split over many, see raster_io.scan_area) and returns (lowest, highest elevation, nodata
+    cells). `cache`: a ShadingCache that keeps the scan, the DEM's pyramid and the water between runs,
+    or None. Returns the ShadingPlan."""
     info = model.info
     azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells. {model.describe_device()}")
     grid, native, cell_m = _grid(dataset, options, info, report)
-    source, band, scanned, water = _elevations(dataset, options, grid, native, workdir, scan, report, cache)
+    source, band, scanned = _source(dataset, options, grid, native, workdir, scan, cache)
     z_range, k_range = _ranges(info, options, scanned, cell_m, report)
     area = from_bounds(options.extent, grid)
     rotation, tiles = _lattice(info, options, azimuth, grid, area, report)
+    needed = {tile for _, _, needed in area_windows(rotation, tiles, area, options.window) for tile in needed}
+    _check_space(files, workdir, grid, area, read_region(rotation, tiles, grid.height, grid.width, needed),
+                 scanned[2], options.water is not None and cache is None)
+    water = _burnt_water(dataset, options, grid, (source, band), scanned, workdir, report, cache)
     tone = Tone.of(options, model, z_range, k_range, azimuth, cell_m, needed=water is not None)
     if tone is not None:
         report.info(_describe_tone(tone, water))
-    tile_count = len({tile for _, _, needed in area_windows(rotation, tiles, area, options.window) for tile in needed})
-    report.info(_describe_area(area, grid, tile_count, tiles))
-    return ShadingPlan(source=source, band=band, model_path=model.path, model_name=info.name, azimuth=azimuth,
-                       grid=grid, projection=dataset.GetProjection(), cell_m=cell_m, scanned=scanned,
-                       z_range=z_range, k_range=k_range, rotation=rotation, tiles=tiles, window=options.window,
+    report.info(_describe_area(area, grid, len(needed), tiles))
+    return ShadingPlan(dem=DemFile.of(dataset, options.band), source=source.GetDescription(), band=band,
+                       model_path=model.path, model_name=info.name, azimuth=azimuth, grid=grid,
+                       projection=dataset.GetProjection(), cell_m=cell_m, scanned=scanned, z_range=z_range,
+                       k_range=k_range, rotation=rotation, tiles=tiles, window=options.window,
                        metadata=_metadata(info, model, azimuth, z_range, k_range, cell_m), area=area,
-                       tile_count=tile_count, tone=tone, water=water)
+                       tile_count=len(needed), tone=tone, water=water)

@@ -1,15 +1,15 @@
 """GDAL input and output: the elevation raster to shade and the 8-bit shading written safely."""
 import contextlib
 import os
-import shutil
 import tempfile
 import threading
-import traceback
 
 import numpy as np
 from osgeo import gdal
 
+from .dem_checks import DemFile, reading
 from .errors import ShadingError
+from .space import check_free_space, disk_space_checked
 
 CHUNK_ROWS = 512   # rows per read when scanning the whole raster
 FILL_DISTANCE = 256   # cells: at least the context a tile sees beyond its output
@@ -40,56 +40,17 @@ def _errors_ignored():
             gdal.UseExceptions()
 
 
-def check_free_space(folder, needed, what):
-    """Stop, in one line, where `folder` has less than `needed` bytes free for `what`: before the work
-    where the size is known, and when a write fails (a full disk is why, or the error stays GDAL's)."""
-    free = shutil.disk_usage(folder).free
-    if free < needed:
-        raise ShadingError(f"Not enough space in {folder}: {what} needs up to {needed / 1e6:.1f} MB there and "
-                           f"{free / 1e6:.1f} MB are free. Free some space or choose a folder on another disk.")
-
-
-def open_elevation(path, band_index):
-    try:
-        dataset = gdal.Open(str(path))
-    except RuntimeError as error:
-        raise ShadingError(f"The input {path} cannot be read as a raster ({error}). Choose a DEM in a "
-                           "format GDAL reads, such as GeoTIFF.") from error
-    if dataset is None or dataset.RasterCount == 0:
-        raise ShadingError(f"The input {path} is not a raster with bands. Choose a DEM.")
-    if not 1 <= band_index <= dataset.RasterCount:
-        raise ShadingError(f"The input has {dataset.RasterCount} band(s); band {band_index} does not exist. "
-                           f"Choose a band from 1 to {dataset.RasterCount}.")
-    return dataset
-
-
-def _same_file(a, b):
-    """Whether two paths name one file: the same path spelt otherwise, a symlink or a hard link."""
-    try:
-        return os.path.samefile(a, b)
-    except OSError:   # one of them does not exist (yet)
-        return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
-
-
-def refuse_overwriting(output_path, dataset, model_paths):
-    """Stop before any work if the output would replace the DEM (or a file it is made of) or a model."""
-    protected = [("the input DEM", path) for path in dataset.GetFileList() or []]
-    protected += [("the model file", path) for path in model_paths]
-    for what, path in protected:
-        if _same_file(str(output_path), path):
-            raise ShadingError(f"The output {output_path} is {what} {path}: writing the shading there would "
-                               "destroy it. Choose another output file.")
-
-
 class Elevations:
     """The DEM on the shading grid: elevations with holes filled, and which cells hold data. Blocks are
     read by the thread that prepares tiles and by the one that writes windows; GDAL lets one thread at
-    a time use a dataset, hence the lock."""
+    a time use a dataset, hence the lock. `dem` (dem_checks.DemFile): the DEM the grid's cells are read
+    from, which a failed read names."""
 
-    def __init__(self, dataset, band_index, workdir, water=None):
+    def __init__(self, dataset, band_index, dem, workdir, water=None):
         self._lock = threading.Lock()
         self._keep = [dataset]
         self.water = water   # water.Water, whose cells read as their body's level
+        self.dem = dem
         self.band = dataset.GetRasterBand(band_index)
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
         self.z_min, self.z_max, self.missing = self._range()
@@ -104,6 +65,10 @@ class Elevations:
         for row in range(0, self.height, CHUNK_ROWS):
             yield row, min(CHUNK_ROWS, self.height - row)
 
+    def _from_dem(self, row, col, rows, cols):
+        """A read of the grid's cells (row, col, rows, cols) from the DEM: a failure names its cells."""
+        return reading(self.dem, *self.dem.under(self.height, self.width, row, col, rows, cols))
+
     def _read(self, band, row, col, rows, cols):
         values = band.ReadAsArray(col, row, cols, rows).astype(np.float64)
         valid = band.GetMaskBand().ReadAsArray(col, row, cols, rows) > 0
@@ -112,7 +77,8 @@ class Elevations:
     def _range(self):
         z_min, z_max, missing = np.inf, -np.inf, 0
         for row, rows in self._chunks():
-            values, valid = self._read(self.band, row, 0, rows, self.width)
+            with self._from_dem(row, 0, rows, self.width):
+                values, valid = self._read(self.band, row, 0, rows, self.width)
             missing += int(valid.size - valid.sum())
             if valid.any():
                 z_min, z_max = min(z_min, values[valid].min()), max(z_max, values[valid].max())
@@ -121,10 +87,13 @@ class Elevations:
     def _fill(self, dataset, band_index, workdir):
         """Interpolate into holes, so that coastlines and gaps do not shade as cliffs."""
         path = os.path.join(workdir, "filled.tif")
-        check_free_space(workdir, 4 * self.width * self.height, "the DEM's copy with its holes filled")
-        copy = gdal.Translate(path, dataset, bandList=[band_index], outputType=gdal.GDT_Float32,
-                              creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"])
-        gdal.FillNodata(copy.GetRasterBand(1), None, FILL_DISTANCE, 0)
+        space = (workdir, filled_bytes(dataset.RasterYSize, dataset.RasterXSize), FILLED)
+        check_free_space(*space)
+        with disk_space_checked(*space):
+            copy = gdal.Translate(path, dataset, bandList=[band_index], outputType=gdal.GDT_Float32,
+                                  creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"])
+            gdal.FillNodata(copy.GetRasterBand(1), None, FILL_DISTANCE, 0)
+            copy.FlushCache()   # a full disk fails here, not at a later read
         self._keep.append(copy)
         return copy.GetRasterBand(1)
 
@@ -133,7 +102,8 @@ class Elevations:
         take the lowest elevation), water flat."""
         with self._lock:
             if not self.missing:
-                values = self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
+                with self._from_dem(row, col, rows, cols):
+                    values = self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
             else:
                 values, valid = self._read(self.filled, row, col, rows, cols)
                 values[~valid] = self.z_min
@@ -141,13 +111,29 @@ class Elevations:
 
     def band_values(self, row, col, rows, cols):
         """The DEM's own elevations of a block, and which of them hold data."""
-        with self._lock:
+        with self._lock, self._from_dem(row, col, rows, cols):
             return self._read(self.band, row, col, rows, cols)
 
     def valid(self, row, col, rows, cols):
         if not self.missing:
             return np.ones((rows, cols), bool)
         return self.band_values(row, col, rows, cols)[1]
+
+
+FILLED = "the DEM's copy with its holes filled"
+
+
+def filled_bytes(rows, cols):
+    """The most that the DEM's copy with its holes filled, of rows x cols cells, takes on disk: 32 bits
+    a cell, in whole tiles of GDAL's 256 cells a side."""
+    return 4 * (-(-rows // 256) * 256) * (-(-cols // 256) * 256)
+
+
+def filled_region(region, height, width):
+    """(top, left, bottom, right) of the cells that filling the holes around `region` (a Window of a
+    height x width grid) copies: GDAL's fill looks at most FILL_DISTANCE cells away."""
+    return (max(0, region.row - FILL_DISTANCE), max(0, region.col - FILL_DISTANCE),
+            min(height, region.row + region.height + FILL_DISTANCE), min(width, region.col + region.width + FILL_DISTANCE))
 
 
 class _RegionBand:
@@ -173,9 +159,9 @@ class PlannedElevations(Elevations):
     at most FILL_DISTANCE cells away along rows and columns, so filling the region grown by that much
     gives its cells the values that the fill of the whole raster gives them."""
 
-    def __init__(self, dataset, band_index, scanned, region=None, workdir=None, water=None):
+    def __init__(self, dataset, band_index, dem, scanned, region=None, workdir=None, water=None):
         self._scanned, self._region = scanned, region
-        super().__init__(dataset, band_index, workdir, water)
+        super().__init__(dataset, band_index, dem, workdir, water)
 
     def _range(self):
         return self._scanned
@@ -183,29 +169,30 @@ class PlannedElevations(Elevations):
     def _fill(self, dataset, band_index, workdir):
         if self._region is None:
             return None
-        region = self._region
-        top, left = max(0, region.row - FILL_DISTANCE), max(0, region.col - FILL_DISTANCE)
-        bottom = min(self.height, region.row + region.height + FILL_DISTANCE)
-        right = min(self.width, region.col + region.width + FILL_DISTANCE)
+        top, left, bottom, right = filled_region(self._region, self.height, self.width)
         view = gdal.Translate("", dataset, format="VRT", bandList=[band_index],
                               srcWin=[left, top, right - left, bottom - top])
         self._keep.append(view)
-        return _RegionBand(super()._fill(view, 1, workdir), top, left)
+        with self._from_dem(top, left, bottom - top, right - left):
+            return _RegionBand(super()._fill(view, 1, workdir), top, left)
 
 
 class _AreaScan(Elevations):
     """Planning's scan (Elevations._range) of one area of a band, read as a band of its own. It only
     scans: an area may lack data where the raster does not, and it fills nothing."""
 
-    def __init__(self, band, area):   # not the base's, which would refuse an area without data
-        self.band = _RegionBand(band, -area.row, -area.col)
+    def __init__(self, band, dem, area):   # not the base's, which would refuse an area without data
+        self.band, self.dem, self.area = _RegionBand(band, -area.row, -area.col), dem, area
         self.height, self.width = area.height, area.width
+
+    def _from_dem(self, row, col, rows, cols):
+        return reading(self.dem, row + self.area.row, col + self.area.col, rows, cols)
 
 
 def scan_area(dataset, band_index, area):
     """(lowest, highest elevation, nodata cells) of the cells of `area` (a Window). The scan of a whole
     raster, split into areas, is their lowest lowest, highest highest and summed nodata cells."""
-    return _AreaScan(dataset.GetRasterBand(band_index), area)._range()
+    return _AreaScan(dataset.GetRasterBand(band_index), DemFile.of(dataset, band_index), area)._range()
 
 
 def resampled(dataset, band_index, grid, workdir, pyramid=None):
@@ -216,6 +203,12 @@ def resampled(dataset, band_index, grid, workdir, pyramid=None):
     return gdal.Translate(os.path.join(workdir, "resampled.vrt"), pyramid or dataset, format="VRT",
                           bandList=[1 if pyramid else band_index], width=grid.width, height=grid.height,
                           resampleAlg="cubic", outputType=gdal.GDT_Float32)
+
+
+def shading_space(rows, cols):
+    """(bytes at most, what) of the shading of rows x cols cells: GDAL writes a byte a cell at most
+    (DEFLATE makes it smaller, but not always much)."""
+    return rows * cols, f"the shading of {cols} x {rows} cells"
 
 
 class ShadingWriter:
@@ -230,8 +223,7 @@ class ShadingWriter:
             raise ShadingError(f"The output folder {folder} does not exist or is not writable; choose "
                                "another output file.")
         self.path, self.folder = path, folder
-        # what GDAL writes at most: one byte a cell (DEFLATE makes it smaller, but not always much)
-        self.space = (grid.width * grid.height, f"the shading of {grid.width} x {grid.height} cells")
+        self.space = shading_space(grid.height, grid.width)
         check_free_space(folder, *self.space)
         handle, self.partial = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".",
                                                 suffix=".partial.tif", dir=folder)
@@ -253,21 +245,12 @@ class ShadingWriter:
         """Shading in [0, 1] becomes grey levels 1..255; 0 is nodata."""
         levels = (np.rint(np.clip(shading, 0.0, 1.0) * 254) + 1).astype(np.uint8)
         levels[~valid] = 0
-        with self._disk_full():
+        with disk_space_checked(self.folder, *self.space):
             self.band.WriteArray(levels, window.col, window.row)
-
-    @contextlib.contextmanager
-    def _disk_full(self):
-        try:
-            yield
-        except RuntimeError as error:
-            traceback.clear_frames(error.__traceback__)   # GDAL's frames hold the dataset: discard() closes it
-            check_free_space(self.folder, *self.space)
-            raise
 
     def commit(self):
         self.band = None
-        with self._disk_full():
+        with disk_space_checked(self.folder, *self.space):
             self.dataset.FlushCache()
         self.dataset = None
         umask = os.umask(0)

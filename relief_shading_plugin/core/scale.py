@@ -20,6 +20,11 @@ def cell_size_for_scale(map_scale):
     return map_scale * MAP_CELL_MM / 1000.0
 
 
+def scale_for_cell_size(cell_m):
+    """The map scale's denominator whose cells (cell_size_for_scale) are `cell_m` metres."""
+    return cell_m * 1000.0 / MAP_CELL_MM
+
+
 def cell_size_from_scale(map_scale, dem_cell_m):
     """(cell size in metres, the reason in words) for MAP_SCALE with CELL_SIZE left empty: the rule,
     but never finer than the DEM's own cells (finer cells add no terrain)."""

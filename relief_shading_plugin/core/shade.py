@@ -22,12 +22,15 @@ from .errors import Cancelled, ShadingError
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
 from .parameter_table import WINDOW
 from .parameters import PARAMETERS, SHELL, named, naming
-from .plan import ShadingPlan, check_options, plan_shading
-from .raster_io import PlannedElevations, gdal_exceptions, open_elevation, refuse_overwriting, scan_area
+from .dem_checks import open_elevation, refuse_overwriting
+from .plan import RunFiles, ShadingPlan, check_options, plan_shading
+from .raster_io import PlannedElevations, gdal_exceptions, scan_area
+from .space import disk_space_checked
 from .windows import Window, cut
 
 __all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
-           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut", "gdal_exceptions",
+           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut",
+           "disk_space_checked", "gdal_exceptions",
            "lattice_blocks", "load_model", "named", "naming", "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
 
 
@@ -86,15 +89,19 @@ def _scan_here(source, band, height, width):
     return scan_block(source, band, Window(0, 0, height, width))
 
 
-def plan_run(input_path, output_path, model_path, options, report, workdir, scan=None):
-    """The ShadingPlan of a run whose areas other processes shade (shade_area): the DEM and the model
-    opened and checked, the run decided (plan.plan_shading; `scan` by default in this process)."""
+def plan_run(input_path, output_path, model_path, options, report, workdir, scan=None, made_of_shading=()):
+    """The ShadingPlan of a run whose areas other processes shade (shade_area) into `workdir`: the DEM
+    and the model opened and checked, the run decided (plan.plan_shading; `scan` by default in this
+    process). `made_of_shading`: what the caller makes of the shading in `workdir`, (bytes a cell at
+    most, what) each, for the check of the run's space before the work."""
     dataset, model = _open(input_path, output_path, model_path, options)
-    return plan_shading(dataset, model, options, report, workdir, scan or _scan_here)
+    return plan_shading(dataset, model, options, report, workdir, RunFiles(workdir, None, made_of_shading),
+                        scan or _scan_here)
 
 
 def _run_folder(workdir):
-    return contextlib.nullcontext(workdir) if workdir else tempfile.TemporaryDirectory(prefix="neural_hillshade_")
+    # hidden, as a run's own folder: a line about its disk names the folder that holds it (space.py)
+    return contextlib.nullcontext(workdir) if workdir else tempfile.TemporaryDirectory(prefix=".neural_hillshade_")
 
 
 def shade_area(plan, model, area, path, report=None, workdir=None):
@@ -105,22 +112,26 @@ def shade_area(plan, model, area, path, report=None, workdir=None):
     with gdal_exceptions(), _run_folder(workdir) as folder:
         area_windows = plan.windows_of(area)
         region = plan.read_region({tile for _, _, needed in area_windows for tile in needed})
-        elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.scanned, region,
-                                       folder, plan.water)
+        elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.dem, plan.scanned,
+                                       region, folder, plan.water)
         return write_shading(plan, model, elevations, area_windows, path, area, report or Report())
 
 
-def shade_dem(input_path, output_path, model_path, options=None, report=None, folder=None, cache=None):
+def shade_dem(input_path, output_path, model_path, options=None, report=None, folder=None, cache=None,
+              made_of_shading=()):
     """Shade band `options.band` of a DEM into an 8-bit GeoTIFF at `output_path`; returns a ShadeResult.
     `folder`: the caller's run folder, which takes the temporary files and the shading itself
     (folder/shading.tif) for the caller to move to `output_path`; by default a temporary folder.
-    `cache`: a ShadingCache kept between runs (the live view's), so that a run repeats no work of the last."""
+    `cache`: a ShadingCache kept between runs (the live view's), so that a run repeats no work of the last.
+    `made_of_shading`: what the caller makes of the shading in `folder`, (bytes a cell at most, what)
+    each, for the check of the run's space before the work."""
     options, report = options or ShadeOptions(), report or Report()
     started = time.perf_counter()
     with gdal_exceptions(), _run_folder(folder) as workdir:
         dataset, model = _open(input_path, output_path, model_path, options, cache)
-        plan = plan_shading(dataset, model, options, report, workdir, _scan_here, cache)
         target = output_path if folder is None else os.path.join(folder, "shading.tif")
+        files = RunFiles(os.path.dirname(os.path.abspath(target)), workdir, made_of_shading)
+        plan = plan_shading(dataset, model, options, report, workdir, files, _scan_here, cache)
         path, tile_count = shade_area(plan, model, plan.area, target, report, workdir)
     seconds = time.perf_counter() - started
     report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s" + (f"; wrote {path}." if folder is None else "."))
