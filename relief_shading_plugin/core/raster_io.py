@@ -46,14 +46,14 @@ class Elevations:
     a time use a dataset, hence the lock. `dem` (dem_checks.DemFile): the DEM the grid's cells are read
     from, which a failed read names."""
 
-    def __init__(self, dataset, band_index, dem, workdir, water=None):
+    def __init__(self, dataset, band_index, dem, scanned, workdir, water=None):
         self._lock = threading.Lock()
         self._keep = [dataset]
         self.water = water   # water.Water, whose cells read as their body's level
         self.dem = dem
         self.band = dataset.GetRasterBand(band_index)
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
-        self.z_min, self.z_max, self.missing = self._range()
+        self.z_min, self.z_max, self.missing = scanned   # the whole DEM's (scan_area)
         if not np.isfinite(self.z_min):
             raise ShadingError("The raster holds no data: every cell is nodata. Check the band and its "
                                "nodata value.")
@@ -61,28 +61,9 @@ class Elevations:
         if self.missing:
             self.filled = self._fill(dataset, band_index, workdir)
 
-    def _chunks(self):
-        for row in range(0, self.height, CHUNK_ROWS):
-            yield row, min(CHUNK_ROWS, self.height - row)
-
     def _from_dem(self, row, col, rows, cols):
         """A read of the grid's cells (row, col, rows, cols) from the DEM: a failure names its cells."""
         return reading(self.dem, *self.dem.under(self.height, self.width, row, col, rows, cols))
-
-    def _read(self, band, row, col, rows, cols):
-        values = band.ReadAsArray(col, row, cols, rows).astype(np.float64)
-        valid = band.GetMaskBand().ReadAsArray(col, row, cols, rows) > 0
-        return values, valid & np.isfinite(values)
-
-    def _range(self):
-        z_min, z_max, missing = np.inf, -np.inf, 0
-        for row, rows in self._chunks():
-            with self._from_dem(row, 0, rows, self.width):
-                values, valid = self._read(self.band, row, 0, rows, self.width)
-            missing += int(valid.size - valid.sum())
-            if valid.any():
-                z_min, z_max = min(z_min, values[valid].min()), max(z_max, values[valid].max())
-        return float(z_min), float(z_max), missing
 
     def _fill(self, dataset, band_index, workdir):
         """Interpolate into holes, so that coastlines and gaps do not shade as cliffs."""
@@ -105,19 +86,26 @@ class Elevations:
                 with self._from_dem(row, col, rows, cols):
                     values = self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
             else:
-                values, valid = self._read(self.filled, row, col, rows, cols)
+                values, valid = _values(self.filled, row, col, rows, cols)
                 values[~valid] = self.z_min
         return values if self.water is None else self.water.flatten(values, row, col)
 
     def band_values(self, row, col, rows, cols):
         """The DEM's own elevations of a block, and which of them hold data."""
         with self._lock, self._from_dem(row, col, rows, cols):
-            return self._read(self.band, row, col, rows, cols)
+            return _values(self.band, row, col, rows, cols)
 
     def valid(self, row, col, rows, cols):
         if not self.missing:
             return np.ones((rows, cols), bool)
         return self.band_values(row, col, rows, cols)[1]
+
+
+def _values(band, row, col, rows, cols):
+    """The elevations of a block of `band`, and which of them hold data (its mask, and finite)."""
+    values = band.ReadAsArray(col, row, cols, rows).astype(np.float64)
+    valid = band.GetMaskBand().ReadAsArray(col, row, cols, rows) > 0
+    return values, valid & np.isfinite(values)
 
 
 FILLED = "the DEM's copy with its holes filled"
@@ -138,9 +126,8 @@ def filled_region(region, height, width):
 
 class _RegionBand:
     """A band read with its cells shifted: cell (r, c) is the band's (r - row, c - col). So a copy of a
-    region of a raster reads in the whole raster's cells (row, col: the region's corner), and an area
-    of a raster reads as a band of its own (minus the area's corner). Cells beyond the band fail to
-    read (GDAL: access window out of range), never return other cells."""
+    region of a raster reads in the whole raster's cells (row, col: the region's corner). Cells beyond
+    the band fail to read (GDAL: access window out of range), never return other cells."""
 
     def __init__(self, band, row, col):
         self.band, self.row, self.col = band, row, col
@@ -160,11 +147,8 @@ class PlannedElevations(Elevations):
     gives its cells the values that the fill of the whole raster gives them."""
 
     def __init__(self, dataset, band_index, dem, scanned, region=None, workdir=None, water=None):
-        self._scanned, self._region = scanned, region
-        super().__init__(dataset, band_index, dem, workdir, water)
-
-    def _range(self):
-        return self._scanned
+        self._region = region
+        super().__init__(dataset, band_index, dem, scanned, workdir, water)
 
     def _fill(self, dataset, band_index, workdir):
         if self._region is None:
@@ -177,22 +161,21 @@ class PlannedElevations(Elevations):
             return _RegionBand(super()._fill(view, 1, workdir), top, left)
 
 
-class _AreaScan(Elevations):
-    """Planning's scan (Elevations._range) of one area of a band, read as a band of its own. It only
-    scans: an area may lack data where the raster does not, and it fills nothing."""
-
-    def __init__(self, band, dem, area):   # not the base's, which would refuse an area without data
-        self.band, self.dem, self.area = _RegionBand(band, -area.row, -area.col), dem, area
-        self.height, self.width = area.height, area.width
-
-    def _from_dem(self, row, col, rows, cols):
-        return reading(self.dem, row + self.area.row, col + self.area.col, rows, cols)
-
-
 def scan_area(dataset, band_index, area):
-    """(lowest, highest elevation, nodata cells) of the cells of `area` (a Window). The scan of a whole
-    raster, split into areas, is their lowest lowest, highest highest and summed nodata cells."""
-    return _AreaScan(dataset.GetRasterBand(band_index), DemFile.of(dataset, band_index), area)._range()
+    """(lowest, highest elevation, nodata cells) of the cells of `area` (a Window) of the raster's band,
+    read CHUNK_ROWS rows at a time; a read that fails names the DEM's cells. An area may lack data where
+    the raster does not, so an empty area is no error here. The scan of a whole raster, split into
+    areas, is their lowest lowest, highest highest and summed nodata cells."""
+    band, dem = dataset.GetRasterBand(band_index), DemFile.of(dataset, band_index)
+    z_min, z_max, missing = np.inf, -np.inf, 0
+    for row in range(area.row, area.row + area.height, CHUNK_ROWS):
+        rows = min(CHUNK_ROWS, area.row + area.height - row)
+        with reading(dem, row, area.col, rows, area.width):
+            values, valid = _values(band, row, area.col, rows, area.width)
+        missing += int(valid.size - valid.sum())
+        if valid.any():
+            z_min, z_max = min(z_min, values[valid].min()), max(z_max, values[valid].max())
+    return float(z_min), float(z_max), missing
 
 
 def resampled(dataset, band_index, grid, workdir, pyramid=None):
