@@ -85,7 +85,7 @@ bench: setup package
 # niced (2 shared cores), each with the fast tests that reach it; `mutmut results` and `mutmut show NAME`
 # tell the survivors afterwards
 MUTMUT := $(VENV)/bin/mutmut
-MUTATE ?= normalise tiling rotation tone water
+MUTATE ?= normalise tiling rotation sampling tone water
 mutants: setup
 	test -x $(MUTMUT) || $(PYTHON) -m pip install -q --disable-pip-version-check \
 	  "numpy==$$(/usr/bin/python3 -c 'import numpy; print(numpy.__version__)')" mutmut==3.10.0

@@ -9,8 +9,8 @@ import pytest
 from rasters import DEMS, read
 from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, shade_dem
-from relief_shading_plugin.core.lattice import SAMPLING_MARGIN
 from relief_shading_plugin.core.model import shipped_models
+from relief_shading_plugin.core.tiling import SAMPLING_MARGIN
 
 NETWORK = shipped_models().get("neural_swisstopo_smr100")
 DEM_FILES = sorted(glob.glob(os.path.join(DEMS, "*.tif")))

@@ -1,11 +1,13 @@
-"""The light's rotation (core/rotation.py) in numbers: the turned lattice starts `margin` cells in, and
-sampling is bilinear, continued beyond the edges by point reflection, and reads only cells of the raster."""
+"""The light's rotation (core/rotation.py) in numbers: the turned lattice starts `margin` cells in; and
+sampling (core/sampling.py): bilinear, continued beyond the edges by point reflection, reading only cells
+of the raster."""
 import math
 
 import numpy as np
 import pytest
 
-from relief_shading_plugin.core.rotation import Rotation, sample, sample_axes
+from relief_shading_plugin.core.rotation import Rotation
+from relief_shading_plugin.core.sampling import sample, sample_axes
 
 VALUES = np.arange(7 * 9, dtype=float).reshape(7, 9) ** 1.5   # no two steps alike
 

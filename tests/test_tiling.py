@@ -6,11 +6,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from relief_shading_plugin.core import ShadeOptions, ShadingError, TileGeometry, normalise_elevation, reflect
-from relief_shading_plugin.core.lattice import (EXTENT_CONTEXT, SAMPLING_MARGIN, choose_tiles, computed_cells,
-                                                lattice_polygon, pooling_blend, tiles_for_window)
 from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.normalise import check_k_range
 from relief_shading_plugin.core.rotation import Rotation
+from relief_shading_plugin.core.tiling import (EXTENT_CONTEXT, SAMPLING_MARGIN, choose_tiles, computed_cells,
+                                               lattice_polygon, pooling_blend, tiles_for_window)
 from relief_shading_plugin.core.windows import Window, cut, windows
 
 

@@ -11,7 +11,7 @@ from scipy.ndimage import gaussian_filter
 from skimage.metrics import structural_similarity
 
 from relief_shading_plugin.core.normalise import normalise_elevation
-from relief_shading_plugin.core.rotation import sample_axes
+from relief_shading_plugin.core.sampling import sample_axes
 from relief_shading_plugin.core.tiling import SIZE_MULTIPLE
 from training.prepare import NODATA, slope_degrees
 

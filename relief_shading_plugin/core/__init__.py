@@ -4,8 +4,9 @@ Its public face is shade.py's, re-exported here: the adapters import `relief_sha
 and nothing under it."""
 from .model import ReliefModel
 from .normalise import normalise_elevation
+from .sampling import reflect
 from .shade import *  # noqa: F401,F403 (the public face)
 from .shade import __all__ as _public
-from .tiling import TileGeometry, reflect
+from .tiling import TileGeometry
 
 __all__ = sorted([*_public, "ReliefModel", "TileGeometry", "normalise_elevation", "reflect"])

@@ -16,7 +16,7 @@ import numpy as np
 from .errors import Cancelled
 from .normalise import normalise_elevation
 from .raster_io import ShadingWriter
-from .rotation import sample, sample_axes
+from .sampling import sample, sample_axes
 
 
 AHEAD = 2   # tiles shaded ahead a thread, beyond those in the network, while a window is finished

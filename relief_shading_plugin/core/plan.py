@@ -10,14 +10,14 @@ from typing import Optional
 from .dem_checks import DemFile
 from .errors import ShadingError
 from .grid import Grid, ground_cells, metres_per_cell, native_grid, refuse_too_coarse, shading_grid
-from .lattice import EXTENT_CONTEXT, SAMPLING_MARGIN, area_windows, choose_tiles, pooling_blend, read_region
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range
 from .parameters import named, parameter_named
 from .raster_io import FILLED, PlannedElevations, filled_bytes, filled_region, resampled, shading_space
 from .rotation import Rotation
 from .scale import cell_size_from_scale
 from .space import check_space, disk_space_checked
-from .tiling import TileGeometry
+from .tiling import (EXTENT_CONTEXT, SAMPLING_MARGIN, TileGeometry, area_windows, choose_tiles, pooling_blend,
+                     read_region)
 from .tone import NEUTRAL, Tone, check_controls
 from .water import Water, water_bodies
 from .windows import Window, from_bounds, window_grid
