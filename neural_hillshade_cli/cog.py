@@ -17,8 +17,7 @@ from xml.sax.saxutils import escape
 import numpy as np
 from osgeo import gdal
 
-from relief_shading_plugin.core import Window, cut
-from relief_shading_plugin.core.raster_io import check_free_space
+from relief_shading_plugin.core import Window, check_free_space, cut
 
 from .tiff import STRUCTURE, read_ifds, tile_spans, write_cog
 

@@ -20,17 +20,18 @@ import os
 import platform
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import threading
 
 import numpy
 
+from .core import find_python, install_folder_from, install_hint, onnxruntime_requirements, python_candidates
+
 PACKAGE = "onnxruntime"
 FOLDER = os.path.join("python", "dependencies", "neural_hillshade")   # inside a QGIS profile
 PIP_OPTIONS = ["--disable-pip-version-check", "--no-input", "--progress-bar", "off"]
 
-# the profile folder of the QGIS this process runs (set by add_to_path), for the hand-install hint
+# the profile folder of the QGIS this process runs (set by add_to_path and install)
 _profile = {"folder": None}
 
 
@@ -41,6 +42,10 @@ class InstallError(Exception):
 def target_folder(profile_folder):
     """Where onnxruntime goes: a folder of the QGIS profile (QgsApplication.qgisSettingsDirPath())."""
     return os.path.normpath(os.path.join(profile_folder, FOLDER))
+
+
+# the hint to install onnxruntime by hand (the core's, also in its own messages) names the profile's folder
+install_folder_from(lambda: _profile["folder"] and target_folder(_profile["folder"]))
 
 
 def add_to_path(profile_folder):
@@ -57,33 +62,10 @@ def onnxruntime_found():
     return importlib.util.find_spec(PACKAGE) is not None
 
 
-def python_candidates():
-    """Where the Python interpreter of this process lies. Inside QGIS, sys.executable is the QGIS
-    binary: the interpreter is python.exe in sys.prefix on Windows (OSGeo4W's apps/Python3xx),
-    bin/python3 beside the binary in QGIS.app on macOS, and bin/python3 in sys.exec_prefix elsewhere
-    (/usr on Linux, or a virtual environment)."""
-    if sys.platform == "win32":
-        return [os.path.join(sys.exec_prefix, "python.exe"), os.path.join(sys.base_exec_prefix, "python.exe"),
-                os.path.join(os.path.dirname(sys.executable), "python.exe")]
-    candidates = [os.path.join(sys.exec_prefix, "bin", "python3"), os.path.join(sys.base_exec_prefix, "bin", "python3")]
-    if sys.platform == "darwin":
-        candidates.insert(0, os.path.join(os.path.dirname(sys.executable), "bin", "python3"))
-    return candidates
-
-
-def find_python():
-    """The first of python_candidates() that exists, else None."""
-    return next((candidate for candidate in python_candidates() if os.path.isfile(candidate)), None)
-
-
-def requirements():
-    """onnxruntime, with numpy held at the version this Python runs (numpy 2 breaks GDAL and QGIS)."""
-    return [PACKAGE, f"numpy=={numpy.__version__}"]
-
-
 def resolve_command(python, report):
     """pip's plan, as JSON in the file report: what it would install for onnxruntime into this Python."""
-    return [python, "-m", "pip", "install", "--dry-run", "--quiet", "--report", report, *PIP_OPTIONS, *requirements()]
+    return [python, "-m", "pip", "install", "--dry-run", "--quiet", "--report", report, *PIP_OPTIONS,
+            *onnxruntime_requirements()]
 
 
 def install_command(python, folder, pins):
@@ -162,22 +144,3 @@ def install(profile_folder, log=print, cancelled=lambda: False):
     log(f"{PACKAGE} {onnxruntime.__version__} imports from {os.path.dirname(onnxruntime.__file__)}")
     return onnxruntime.__version__
 
-
-def install_hint():
-    """The commands that install onnxruntime by hand for this Python, as the end of a sentence: inside
-    QGIS into the profile's dependency folder (what install() does), else into this Python; and offline."""
-    packages = " ".join(requirements())
-    windows = sys.platform == "win32"
-    python = "python" if windows else find_python() or python_candidates()[0]
-    run = f"{'open the OSGeo4W Shell and run' if windows else 'run'}: {python} -m pip install "
-    into_python = packages
-    if not windows and sys.prefix == sys.base_prefix:   # a system Python: the user's site-packages
-        managed = os.path.exists(os.path.join(sysconfig.get_path("stdlib"), "EXTERNALLY-MANAGED"))
-        into_python = f"--user {'--break-system-packages ' if managed else ''}{packages}"
-    offline = (f"offline: on a machine with internet, the same system and Python {platform.python_version()}, run "
-               f"python -m pip download -d wheels {packages}, copy the folder wheels over and add --no-index "
-               "--find-links wheels to the command")
-    if not _profile["folder"]:
-        return f"{run}{into_python} ({offline})"
-    return (f"{run}--target \"{target_folder(_profile['folder'])}\" {packages} (into this QGIS profile, as the "
-            f"one-click install does; or into that Python itself: {python} -m pip install {into_python}; {offline})")

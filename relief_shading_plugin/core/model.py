@@ -15,10 +15,9 @@ from typing import Optional
 
 import numpy as np
 
-# the exact commands that install onnxruntime by hand, into QGIS's Python or its profile (numpy held)
-from ..dependencies import install_hint as onnxruntime_install_hint
 from .devices import CPU_PROVIDER, DEVICES, GPU_PROVIDERS, execution_providers  # noqa: F401 (DEVICES: the core's names)
 from .errors import ShadingError
+from .onnxruntime_install import install_hint
 from .parameters import named, parameter_named
 from .tiling import TileGeometry
 
@@ -34,7 +33,7 @@ def _import_onnxruntime():
     except ImportError as error:
         raise ShadingError("Neural Hillshade needs the Python package onnxruntime, which the Python "
                            f"of QGIS cannot import ({error}). Restart desktop QGIS to be offered a one-click "
-                           f"install into your QGIS profile. To install it by hand, {onnxruntime_install_hint()}; "
+                           f"install into your QGIS profile. To install it by hand, {install_hint()}; "
                            "then restart QGIS.") from error
     return onnxruntime
 

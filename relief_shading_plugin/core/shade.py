@@ -20,18 +20,21 @@ from .blocks import write_shading
 from .cache import ShadingCache
 from .errors import Cancelled, ShadingError
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
-from .parameter_table import WINDOW
-from .parameters import PARAMETERS, SHELL, named, naming
+from .onnxruntime_install import (find_python, install_folder_from, install_hint, onnxruntime_requirements,
+                                  python_candidates)
+from .parameters import PARAMETERS, SHELL, group, named, naming, parameter_named
 from .dem_checks import open_elevation, refuse_overwriting
 from .plan import RunFiles, ShadingPlan, check_options, plan_shading
 from .raster_io import PlannedElevations, gdal_exceptions, scan_area
-from .space import disk_space_checked
+from .space import check_free_space, disk_space_checked
 from .windows import Window, cut
 
 __all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
-           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "WINDOW", "Window", "choose_model", "cut",
-           "disk_space_checked", "gdal_exceptions",
-           "lattice_blocks", "load_model", "named", "naming", "plan_run", "scan_block", "shade_area", "shade_dem", "shipped_models"]
+           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "Window", "check_free_space",
+           "choose_model", "cut", "disk_space_checked", "find_python", "gdal_exceptions", "group", "install_folder_from",
+           "install_hint", "lattice_blocks", "load_model", "named", "naming", "onnxruntime_requirements",
+           "parameter_named", "plan_run", "python_candidates", "scan_block", "shade_area", "shade_dem",
+           "shipped_models"]
 
 
 class Report:
