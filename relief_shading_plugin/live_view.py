@@ -13,9 +13,9 @@ from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QTimer, pyqtSignal
 from qgis.PyQt.QtWidgets import QFileDialog
 
-from .core import Report, ShadeOptions, ShadingCache, ShadingError, choose_model, shipped_models
+from .core import Report, ShadeOptions, ShadingCache, ShadingError, choose_model, parameter_named, shipped_models
 from .live_view_geometry import OutsideTheDem, canvas_view
-from .live_view_panel import BY_NAME, TONES, LiveViewPanel
+from .live_view_panel import TONES, LiveViewPanel
 from .live_view_task import TITLE, Shading, ShadingTask
 from .provider import NeuralHillshadeProvider
 from .shade_algorithm import grey_shading, style_as_shading
@@ -211,7 +211,7 @@ class LiveView(QgsDockWidget):
         crs = f" [{dem.crs().authid()}]" if dem.crs().authid() else ""
         parameters = {"INPUT": dem.id(), "EXTENT": f"{x_min!r},{x_max!r},{y_min!r},{y_max!r}{crs}",
                       "MODEL": self.panel.model_name()}
-        parameters.update({BY_NAME[name].processing_name: getattr(options, name) for name in CARRIED
+        parameters.update({parameter_named(name).processing_name: getattr(options, name) for name in CARRIED
                            if getattr(options, name) is not None})
         if self.panel.water.currentLayer() is not None:
             parameters["WATER"] = self.panel.water.currentLayer().id()

@@ -8,10 +8,9 @@ from qgis.PyQt.QtCore import QLocale, pyqtSignal
 from qgis.PyQt.QtWidgets import (QComboBox, QFormLayout, QGroupBox, QHBoxLayout, QLabel, QLineEdit, QPushButton,
                                  QVBoxLayout, QWidget)
 
-from .core import PARAMETERS
+from .core import group, parameter_named
 
-BY_NAME = {parameter.name: parameter for parameter in PARAMETERS}
-TONES = ("aerial_perspective", "contrast", "brightness", "flat_detail")
+TONES = tuple(control.name for control in group("tone"))   # the tone controls, in the table's order
 STEPS = {"azimuth": 15.0, "contrast": 0.1}   # the arrows' step; the others step by DEFAULT_STEP
 DEFAULT_STEP = 0.05
 # QGIS 3.34 moved the layer filters to Qgis; QGIS 4 drops the old names
@@ -49,11 +48,12 @@ def _read_number(text, name):
     try:
         return float(text)
     except ValueError:
-        raise ValueError(f"{BY_NAME[name].label}: {text!r} is not a number; leave it empty for automatic.") from None
+        raise ValueError(f"{parameter_named(name).label}: {text!r} is not a number; leave it empty for "
+                         "automatic.") from None
 
 
 def _labelled(form, name, widget):
-    parameter = BY_NAME[name]
+    parameter = parameter_named(name)
     label = QLabel(parameter.label)
     label.setWordWrap(True)
     for part in (label, widget):
@@ -76,10 +76,10 @@ class LiveViewPanel(QWidget):
         self.model.addItems(list(model_names))
 
         light = self._group(layout, "Light and terrain")
-        self.azimuth = _labelled(light, "azimuth", _spin_box(BY_NAME["azimuth"]))
+        self.azimuth = _labelled(light, "azimuth", _spin_box(parameter_named("azimuth")))
         self.k_fields = {name: _labelled(light, name, _optional_number()) for name in ("k_min", "k_max")}
         tone = self._group(layout, "Tone")
-        self.tones = {name: _labelled(tone, name, _spin_box(BY_NAME[name])) for name in TONES}
+        self.tones = {name: _labelled(tone, name, _spin_box(parameter_named(name))) for name in TONES}
         water = self._group(layout, "Water")
         self.water = _labelled(water, "water", QgsMapLayerComboBox())
         self.water.setFilters(FILTERS.PolygonLayer)

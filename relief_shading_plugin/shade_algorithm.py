@@ -32,9 +32,6 @@ WATER_FORMATS = ["gpkg", "shp"]
 # the algorithm's parameters, from the core's table, in its order: labels and help as QGIS shows them
 # (the help as the label's tooltip; the help panel lists the same texts)
 ALGORITHM_PARAMETERS = [parameter for parameter in PARAMETERS if parameter.processing]
-LABELS = {p.processing_name: p.label for p in ALGORITHM_PARAMETERS}
-HELPS = {p.processing_name: p.help for p in ALGORITHM_PARAMETERS}
-ADVANCED_PARAMETERS = tuple(p.processing_name for p in ALGORITHM_PARAMETERS if p.group == "advanced")
 
 HELP = "\n".join((
     "<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on "

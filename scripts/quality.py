@@ -1,4 +1,4 @@
-"""The quality figures of a model with the plugin's defaults, as the project's issue 8 states them.
+"""The quality figures of a model with the plugin's defaults: crispness, contrast and separate sheets.
 
     python scripts/quality.py [MODEL.onnx] [--json OUT.json]
 

@@ -1,4 +1,4 @@
-"""Seams and sheet edges of a shading, measured as issue 15 states them.
+"""Seams and sheet edges of a shading: how much the outermost cells and the tile overlaps stand out.
 
     python scripts/seams.py [MODEL.onnx] [--contrast 3] [--picture PNG]
 

@@ -1,4 +1,4 @@
-"""The cartographer's controls in QGIS (issue 11): tone, water, a preview extent, the map scale and the
+"""The cartographer's controls in QGIS: tone, water, a preview extent, the map scale and the
 device, through processing.run, batch rows, a graphical model and qgis_process."""
 import os
 import shutil
@@ -16,17 +16,17 @@ from qgis.core import (NULL, Qgis, QgsApplication, QgsFeature, QgsGeometry, QgsP
 
 from qgis_run import ROOT, shade as shade_from_the_shell
 from rasters import assert_as_in_the_whole_run, dem, read
-from relief_shading_plugin.core import ShadeOptions, shade_dem
+from relief_shading_plugin.core import ShadeOptions, parameter_named, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.water import memory_vectors
-from relief_shading_plugin.shade_algorithm import ADVANCED_PARAMETERS, POLYGONS
+from relief_shading_plugin.shade_algorithm import POLYGONS
 from test_processing import model_output, provider, run  # noqa: F401 (the registered provider, processing.run)
 
 OPTIONAL = (Qgis.ProcessingParameterFlag.Optional if hasattr(Qgis, "ProcessingParameterFlag")
             else QgsProcessingParameterDefinition.Flag.FlagOptional)
 ADVANCED_FLAG = (Qgis.ProcessingParameterFlag.Advanced if hasattr(Qgis, "ProcessingParameterFlag")
                  else QgsProcessingParameterDefinition.Flag.FlagAdvanced)
-# the new parameters in dialog order, with their (minimum, maximum) where they are numbers
+# the controls' parameters in dialog order, with their (minimum, maximum) where they are numbers
 CONTROLS = {"MAP_SCALE": (1000, None), "AERIAL_PERSPECTIVE": (-1, 1), "CONTRAST": (0.1, 10), "BRIGHTNESS": (-1, 1),
             "FLAT_DETAIL": (0, 1), "WATER": None, "WATER_NODATA": None, "EXTENT": None, "DEVICE": None}
 NEUTRAL = {"AERIAL_PERSPECTIVE": 0, "CONTRAST": 1, "BRIGHTNESS": 0, "FLAT_DETAIL": 0}
@@ -156,7 +156,8 @@ def test_controls_are_registered_in_dialog_order_optional_short_and_explained(pr
         assert len(parameter.description() + " [optional]") <= 50, parameter.description()
         assert len(parameter.help()) > 40 and "\n" not in parameter.help()
         assert f"<dd>{parameter.help()}</dd>" in algorithm.shortHelpString()
-        assert (name in ADVANCED_PARAMETERS) == (name == "DEVICE") == bool(parameter.flags() & ADVANCED_FLAG)
+        advanced = parameter_named(name.lower()).group == "advanced"   # the table's
+        assert advanced == (name == "DEVICE") == bool(parameter.flags() & ADVANCED_FLAG)
         if limits:
             assert parameter.defaultValue() is None and parameter.minimum() == limits[0]
             assert parameter.maximum() == (sys.float_info.max if limits[1] is None else limits[1])   # max: none
@@ -512,7 +513,7 @@ def test_qgis_process_takes_every_control_as_text(plugin_folder, every_control, 
     assert np.array_equal(pixels(output), pixels(expected)) and metadata(output) == metadata(expected)
 
 
-# --- what the dialog shows for a field left empty (issue 16, item 5) -----------------------------------
+# --- what the dialog shows for a field left empty ------------------------------------------------------
 
 
 SHOWN = {"AZIMUTH": 315, "AERIAL_PERSPECTIVE": 0, "CONTRAST": 1, "BRIGHTNESS": 0, "FLAT_DETAIL": 0}

@@ -1,4 +1,4 @@
-"""Sheet edges: the outermost cells of a shading are shaded like their neighbours (issue 15); how cells beyond
+"""Sheet edges: the outermost cells of a shading are shaded like their neighbours; how cells beyond
 the edges are continued: tests/test_rotation.py."""
 import os
 

@@ -12,7 +12,7 @@ from relief_shading_plugin import core
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 CORE = "relief_shading_plugin.core"
 CORE_MODULES = sorted((ROOT / "relief_shading_plugin" / "core").glob("*.py"))
-ADAPTERS = sorted(set((ROOT / "relief_shading_plugin").glob("*.py")) | set((ROOT / "neural_hillshade_cli").glob("*.py")))
+ADAPTERS = sorted([*(ROOT / "relief_shading_plugin").glob("*.py"), *(ROOT / "neural_hillshade_cli").glob("*.py")])
 NOT_IN_THE_CORE = ("qgis", "PyQt5", "PyQt6", "dask", "distributed", "neural_hillshade_cli")
 DASK = ("dask", "distributed")
 CLUSTER_RUNNER = ROOT / "neural_hillshade_cli" / "cluster.py"

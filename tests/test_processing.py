@@ -13,10 +13,10 @@ from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingExcept
 from qgis.PyQt.QtGui import QPainter
 
 from rasters import crop_dem, dem, read, write_dem
-from relief_shading_plugin.core import ShadeOptions, shade_dem
+from relief_shading_plugin.core import PARAMETERS, ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.provider import NeuralHillshadeProvider
-from relief_shading_plugin.shade_algorithm import HELPS, ShadeAlgorithm
+from relief_shading_plugin.shade_algorithm import ShadeAlgorithm
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -220,7 +220,7 @@ def test_toolbox_dialog_has_short_labels_and_shows_real_defaults(toolbox_dialog)
 
 def test_toolbox_dialog_shows_the_neutral_values_of_the_controls(toolbox_dialog):
     """Where a control has a value that leaves the shading as the network draws it, the dialog shows
-    it (issue 16); "Not set" stays where the run chooses the value from the DEM."""
+    it; "Not set" stays where the run chooses the value from the DEM."""
     shown = json.loads(toolbox_dialog[0]["widgets"])
     assert {name: shown[name][1] for name in ("AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL")} == \
         {"AERIAL_PERSPECTIVE": "0.00", "CONTRAST": "1.00", "BRIGHTNESS": "0.00", "FLAT_DETAIL": "0.00"}
@@ -230,7 +230,7 @@ def test_toolbox_dialog_shows_the_neutral_values_of_the_controls(toolbox_dialog)
 def test_toolbox_help_panel_shows_each_explanation_as_one_paragraph(toolbox_dialog):
     lines = json.loads(toolbox_dialog[0]["help"]).splitlines()
     assert lines[0] == "Neural hillshade" and lines[1].startswith("Draws a relief shading") and lines[1].endswith(".")
-    assert [name for name, text in HELPS.items() if text not in lines] == []
+    assert [p.processing_name for p in PARAMETERS if p.processing and p.help not in lines] == []
 
 
 def test_a_model_from_make_train_smoke_shades_through_processing(provider, san_gabriel, tmp_path):

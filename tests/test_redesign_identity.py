@@ -1,14 +1,11 @@
 """Byte for byte as at commit BASE: the same runs, shaded with this tree and with the tree of BASE,
-give the same files, so that a change of the code's shape (the redesign of the core, issue 17) or a
-faster path changes no pixel. BASE moves only where the pixels change on purpose: at the lattice
-anchored at the area in whole poolings (8a07b59: BLEND rounded up, the scan of the DEM's own cells),
-then at the faster paths of issue 18 (145a861: the tone controls in float32 move a cell in 90,000 by
-one grey level; tests/test_speed_paths.py holds them within one level of 8a07b59), then at the
-command line's COG put together from the blocks' tiles (7bc8f04: 256-cell tiles, overviews in squares),
-then at the tiles of an extent fitted to it in rows and columns (6838072).
+give the same files, so that a change of the code's shape or a faster path changes no pixel. BASE is
+the last commit that changed pixels on purpose and moves only with such a change; a path that moves
+cells within a tolerance is held to it by a test of its own (tests/test_speed_paths.py: the tone
+controls in float32 within one grey level).
 
 Both trees shade with this tree's models, so the comparison stays meaningful when a new network is
-shipped; the old tree is unpacked from git into a temporary folder. Through the core (every DEM of
+shipped; the tree of BASE is unpacked from git into a temporary folder. Through the core (every DEM of
 ../shared/data/dems, cropped to at most CROP cells a side, with several parameter sets), qgis_process,
 and the command line in one process and on a cluster of two workers.
 """
@@ -25,7 +22,7 @@ from osgeo import gdal, ogr, osr
 from qgis_run import shade as qgis_shade
 from rasters import DEMS, ROOT
 
-BASE = "6838072"   # an extent's tiles in rows and columns (before: 7bc8f04, 145a861, 8a07b59, 12b2c96)
+BASE = "6838072"   # the last commit that changed pixels on purpose: an extent's tiles in rows and columns
 CROP = 300
 NETWORK = os.path.join(ROOT, "models", "neural_swisstopo_smr100.onnx")
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
@@ -145,8 +142,7 @@ def test_the_core_shades_every_dem_as_before(trees, tmp_path):
     jobs = {tree: [] for tree in trees}
     for tree in trees:
         (tmp_path / tree).mkdir()
-    for file in sorted(os.listdir(DEMS)):
-        name = file[:-4]
+    for name in sorted(file[:-4] for file in os.listdir(DEMS) if file.endswith(".tif")):   # not GDAL's .aux.xml
         path = _crop(name, tmp_path)
         for label, options in _parameter_sets(name, path, tmp_path).items():
             for tree in trees:

@@ -1,4 +1,4 @@
-"""No tile grid on flat land: the open Kattegat sea is one even tone at the defaults (issue 15).
+"""No tile grid on flat land: the open Kattegat sea is one even tone at the defaults.
 
 The paper's U-Net pads its convolutions with zeros: on flat land it drew a tile's cells 20-60 cells
 inside the output edge about 1 grey level darker, and the tile overlaps showed as a grid (the range

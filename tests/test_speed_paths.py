@@ -1,4 +1,4 @@
-"""The faster paths of issue 18 shade as the old ones did, within one grey level: the networks' rewritten
+"""The faster paths shade as the plain ones of commit BASE do, within one grey level: the networks' rewritten
 graphs (models/optimise_graph.py), tiles shaded side by side on one-thread sessions and the tone
 controls in float32, against the tree and the exported networks of commit BASE, on every real DEM:
 no cell moves by more than a level, and nearly all stay as they were."""
@@ -15,7 +15,7 @@ from osgeo import gdal
 
 from rasters import DEMS, ROOT, read
 
-BASE = "8a07b59"   # the last commit before the faster paths (tiles in whole poolings), the graphs as exported
+BASE = "8a07b59"   # the tree without the faster paths (tiles in whole poolings), its graphs as exported
 CROP = 1000        # cells a side: several large tiles, shaded side by side
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")
 NETWORKS = ("neural_swisstopo_smr100", "neural_swisstopo_smr100_25m")

@@ -78,15 +78,12 @@ def ground_cells(dataset):
 
 
 def shading_grid(native, cells, cell_size_m=None):
-    """The grid to shade on: square ground cells of `cell_size_m` (default: the finer native side).
+    """The grid to shade on: square ground cells of `cell_size_m` (positive; default: the finer native side).
 
     It covers exactly the native extent, so the number of cells is rounded and the cell side may
     differ from the request by a fraction of a cell over the whole raster. Returns the native grid
     itself when its cells are already square and no cell size is asked for.
     """
-    if cell_size_m is not None and not cell_size_m > 0:
-        raise ShadingError(f"{named('cell_size')} must be a positive number of metres, not {cell_size_m}; leave it "
-                           "empty to shade at the raster's own resolution.")
     square = abs(cells.x_m - cells.y_m) <= SQUARE_TOLERANCE * max(cells.x_m, cells.y_m)
     if cell_size_m is None:
         if square:

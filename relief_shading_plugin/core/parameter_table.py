@@ -1,6 +1,6 @@
-"""The table of parameters (parameters.Parameter), in the dialog's order: one entry for each, from which
-the dialog, the command line and ShadeOptions come. A new parameter is an entry here and the code
-that acts on it."""
+"""The table of parameters (Parameter, below), in the dialog's order: one entry for each, from which
+the dialog, the command line and ShadeOptions come, and the rules that their help states, which the
+core's checks read from here. A new parameter is an entry here and the code that acts on it."""
 from dataclasses import dataclass
 from typing import Optional
 
@@ -8,6 +8,19 @@ from typing import Optional
 # dialog shows it for an AZIMUTH left empty, which takes the light of the model itself
 CARTOGRAPHIC_LIGHT = 315
 WINDOW = 1024   # output cells per side of a window of the block loop
+MAX_REFINEMENT = 4            # CELL_SIZE at most this many times finer than the DEM's cells
+CELL_SIZE_WARNING_RATIO = 10  # shading cells beyond this many times the model's training cells are warned of
+MAP_CELL_MM = 0.1             # MAP_SCALE's rule: cells of this side on the map, in mm (scale.py says why)
+
+
+def map_cell_m(map_scale):
+    """Metres on the ground of a cell of MAP_CELL_MM on a map of scale 1:map_scale."""
+    return map_scale * MAP_CELL_MM / 1000.0
+
+
+# the help's example: a map scale, as written, and the cells it asks for
+EXAMPLE_SCALE = 250000
+EXAMPLE_MAP, EXAMPLE_CELLS = f"1:{EXAMPLE_SCALE:,}", f"{map_cell_m(EXAMPLE_SCALE):g} m"
 
 
 @dataclass(frozen=True)
@@ -123,24 +136,25 @@ PARAMETERS = (
               label='Cell size (metres)',
               help=('Resamples the elevation model to cells of this size before shading; the result has these '
                     'cells. Coarser cells remove small landforms: the network then generalises as for a smaller map '
-                    "scale (e.g. 25 m for 1:250,000, or give the map scale below). Empty: the layer's own cells "
-                    '(geographic layers are resampled to cells square on the ground). At most 4 times finer than '
-                    "the layer's own cells (finer cells add no terrain, only work); stay within 10 times the "
-                    "network's training cell size."),
+                    f"scale (e.g. {EXAMPLE_CELLS} for {EXAMPLE_MAP}, or give the map scale below). Empty: the "
+                    "layer's own cells (geographic layers are resampled to cells square on the ground). At most "
+                    f"{MAX_REFINEMENT} times finer than the layer's own cells (finer cells add no terrain, only "
+                    f"work); stay within {CELL_SIZE_WARNING_RATIO} times the network's training cell size."),
               shell_help=('resample the DEM to cells of this size first: coarser cells generalise as for a smaller '
-                          "map scale (e.g. 25 m for 1:250,000); at most 4 times finer than the DEM's (default: the "
-                          "DEM's own cells, or those of --map-scale)")),
+                          f"map scale (e.g. {EXAMPLE_CELLS} for {EXAMPLE_MAP}); at most {MAX_REFINEMENT} times "
+                          "finer than the DEM's (default: the DEM's own cells, or those of --map-scale)")),
     Parameter('map_scale', 'number', minimum=1000, metavar='DENOMINATOR',
-              label='Map scale (denominator, e.g. 250000)',
-              help=('The scale of the map the shading is for, e.g. 250000 for 1:250,000. With the cell size empty, '
-                    "it sets the cells to 0.1 mm on the map (25 m at 1:250,000, never finer than the layer's own "
-                    'cells), so the network generalises for that scale; the log says which cells it chose. From '
-                    'qgis_process or a script without MODEL, it also picks the shipped network trained on the cells '
-                    'nearest that scale; a shading model chosen in the dialog stays, and the log says when another '
-                    'shipped network fits the scale better.'),
-              shell_help=('the scale of your map, e.g. 250000 for 1:250,000: shades on cells of 0.1 mm on the map '
-                          "(25 m at 1:250,000; never finer than the DEM's, and --cell-size comes first), with the "
-                          'shipped network trained on the cells nearest them (unless --model or --model-file)')),
+              label=f'Map scale (denominator, e.g. {EXAMPLE_SCALE})',
+              help=(f'The scale of the map the shading is for, e.g. {EXAMPLE_SCALE} for {EXAMPLE_MAP}. With the '
+                    f"cell size empty, it sets the cells to {MAP_CELL_MM:g} mm on the map ({EXAMPLE_CELLS} at "
+                    f"{EXAMPLE_MAP}, never finer than the layer's own cells), so the network generalises for that "
+                    'scale; the log says which cells it chose. From qgis_process or a script without MODEL, it also '
+                    'picks the shipped network trained on the cells nearest that scale; a shading model chosen in '
+                    'the dialog stays, and the log says when another shipped network fits the scale better.'),
+              shell_help=(f'the scale of your map, e.g. {EXAMPLE_SCALE} for {EXAMPLE_MAP}: shades on cells of '
+                          f"{MAP_CELL_MM:g} mm on the map ({EXAMPLE_CELLS} at {EXAMPLE_MAP}; never finer than the "
+                          "DEM's, and --cell-size comes first), with the shipped network trained on the cells "
+                          'nearest them (unless --model or --model-file)')),
     Parameter('aerial_perspective', 'number', minimum=-1, maximum=1, shown=0.0, decimals=2, metavar='AMOUNT',
               group='tone',
               label='Aerial perspective (-1 to 1)',

@@ -11,6 +11,7 @@ from .dem_checks import DemFile
 from .errors import ShadingError
 from .grid import Grid, ground_cells, metres_per_cell, native_grid, refuse_too_coarse, shading_grid
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range
+from .parameter_table import CELL_SIZE_WARNING_RATIO, MAX_REFINEMENT
 from .parameters import named, parameter_named
 from .raster_io import FILLED, PlannedElevations, filled_bytes, filled_region, resampled, shading_space
 from .rotation import Rotation
@@ -22,8 +23,6 @@ from .tone import NEUTRAL, Tone, check_controls
 from .water import Water, water_bodies
 from .windows import Window, from_bounds, window_grid
 
-CELL_SIZE_WARNING_RATIO = 10
-MAX_REFINEMENT = 4          # CELL_SIZE may be at most this many times finer than the DEM's cells
 SMALLEST_MEANINGFUL = 32    # cells a side below which the network sees too little terrain
 WATER_MASK_BYTES = 4        # a cell of the water mask on the grid (water.py's, 32 bits) at most
 WATER_MASK = "the water mask"
@@ -117,9 +116,12 @@ def _k_range(info, options, z_range, cell_m, report):
 
 
 def _cell_size_checks(cell_size, cells):
-    """Refuse cells far finer than the DEM's: no terrain is added, only work."""
+    """Refuse a cell size that is no size, or cells far finer than the DEM's: no terrain is added, only work."""
+    if cell_size is not None and not cell_size > 0:
+        raise ShadingError(f"{named('cell_size')} must be a positive number of metres, not {cell_size}; leave it "
+                           "empty to shade at the raster's own resolution.")
     native_m = min(cells.x_m, cells.y_m)
-    if cell_size is not None and cell_size > 0 and cell_size * MAX_REFINEMENT < native_m:
+    if cell_size is not None and cell_size * MAX_REFINEMENT < native_m:
         raise ShadingError(f"{named('cell_size')} {cell_size:g} m is more than {MAX_REFINEMENT} times finer than "
                            f"the DEM's cells of {native_m:.4g} m: finer cells add no terrain, only hours of work. "
                            f"Choose at least {native_m / MAX_REFINEMENT:.4g} m, or leave {named('cell_size')} "

@@ -1,23 +1,24 @@
 """The cell size that a map scale asks for.
 
-Rule: cells of 0.1 mm on the map. It is the proportion of the relief the shipped network learnt
-from (swisstopo's 1:100,000 relief, shaded on 10 m cells) and of the 25 m network (the same relief
-generalised for about 1:250,000); at 0.1 mm a cell is about the finest line a reader sees in
-a printed relief, so finer cells add work, not detail, and coarser ones blur landforms the map
-still shows.
+Rule (the parameter table's MAP_CELL_MM): cells of 0.1 mm on the map. It is the proportion of the
+relief the shipped network learnt from (swisstopo's 1:100,000 relief, shaded on 10 m cells) and of
+the 25 m network (the same relief generalised for about 1:250,000); at 0.1 mm a cell is about the
+finest line a reader sees in a printed relief, so finer cells add work, not detail, and coarser
+ones blur landforms the map still shows.
 """
 from .errors import ShadingError
-from .parameters import named
-
-MAP_CELL_MM = 0.1
+from .parameter_table import EXAMPLE_MAP, EXAMPLE_SCALE, MAP_CELL_MM, map_cell_m
+from .parameters import named, parameter_named
 
 
 def cell_size_for_scale(map_scale):
-    """Metres on the ground of a 0.1 mm cell on a map of scale 1:map_scale."""
-    if not map_scale > 0:
-        raise ShadingError(f"{named('map_scale')} must be the scale's denominator, e.g. 250000 for 1:250,000, not "
-                           f"{map_scale}.")
-    return map_scale * MAP_CELL_MM / 1000.0
+    """Metres on the ground of a MAP_CELL_MM cell on a map of scale 1:map_scale, at least MAP_SCALE's
+    minimum."""
+    smallest = parameter_named("map_scale").minimum
+    if not map_scale >= smallest:
+        raise ShadingError(f"{named('map_scale')} must be the scale's denominator, at least {smallest:g} (1:"
+                           f"{smallest:,.0f}), e.g. {EXAMPLE_SCALE} for {EXAMPLE_MAP}, not {map_scale}.")
+    return map_cell_m(map_scale)
 
 
 def scale_for_cell_size(cell_m):

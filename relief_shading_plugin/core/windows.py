@@ -1,5 +1,5 @@
-"""Windows of a raster, in the manner of rasterio: a small value naming a block of cells, and the
-arithmetic on them (from coordinates, shifted, cut into smaller windows, their grid)."""
+"""Windows of a raster: a small value naming a block of cells, and the arithmetic on them (from
+coordinates, shifted, cut into smaller windows, their grid)."""
 import dataclasses
 import math
 from dataclasses import dataclass
@@ -10,6 +10,9 @@ from .parameters import named
 
 @dataclass(frozen=True)
 class Window:
+    """A block of cells: Window(row, col, height, width), the row and column of its top-left cell, then
+    its size in rows and columns (rasterio's Window takes them in another order: col_off, row_off,
+    width, height)."""
     row: int
     col: int
     height: int
