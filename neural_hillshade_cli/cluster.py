@@ -157,7 +157,7 @@ class ClusterRun(contextlib.ExitStack):
                         f"{max(b.width for b in blocks)} cells ({shaded} tiles where one process shades "
                         f"{plan.tile_count}: x{shaded / max(plan.tile_count, 1):.3f})")
 
-    def shade(self, plan, folder):
+    def shade_blocks(self, plan, folder):
         """Shade the plan's area in blocks into GeoTIFFs in `folder`, and the overviews of the COG in squares
         as soon as the blocks they read are shaded. Returns ([(block, file)] in grid order, [(square, its
         overviews: cog.make_square)]). A block without data is left out: its cells are nodata however they

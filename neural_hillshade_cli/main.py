@@ -211,7 +211,7 @@ def _remove(folder, tries=5):
         time.sleep(0.2)
 
 
-def shade(args, report):
+def shade_to_cog(args, report):
     """Plan, shade in this process or on the cluster, write the COG to OUTPUT; the run's folder goes away."""
     started = time.perf_counter()
     output = os.path.abspath(args.output)
@@ -226,7 +226,7 @@ def shade(args, report):
                                     made_of_shading=(COG_ON_A_CLUSTER,))
                     cog = (folder, COG_ON_A_CLUSTER, plan.area.size)
                     with _cog_space(*cog):   # the squares of the COG are tasks beside the blocks
-                        blocks, made = run.shade(plan, folder)
+                        blocks, made = run.shade_blocks(plan, folder)
                 reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
                 parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
                 write = functools.partial(assemble, reference, parts, made)
@@ -279,7 +279,7 @@ def main(argv=None):
     report = TerminalReport()
     try:
         with naming(SHELL):   # the core's messages name the options as this command does
-            shade(args, report)
+            shade_to_cog(args, report)
     except ShadingError as error:
         status, message = BAD_INPUT, f"error: {_one_line(error)}"
     except KeyboardInterrupt:

@@ -29,8 +29,8 @@ from qgis_run import ROOT
 
 sys.path.insert(0, ROOT)
 from relief_shading_plugin.core import ShadeOptions, shade_dem  # noqa: E402
-import relief_shading_plugin.core.shade as public  # noqa: E402
-from relief_shading_plugin.core import blocks, model, raster_io, tone  # noqa: E402
+import relief_shading_plugin.core.public as public  # noqa: E402
+from relief_shading_plugin.core import model, window_loop, raster_io, tone  # noqa: E402
 from relief_shading_plugin.core.normalise import normalise_elevation  # noqa: E402
 
 
@@ -93,8 +93,8 @@ def network_profiles(paths, size, threads, dem, runs=7, top=8):
         print(f"  {ms:7.1f} ms  {name}")
 
 
-STAGES = {"network": (model.ReliefModel, "run"), "reading, normalising": (blocks.TileShader, "network_input"),
-          "blending onto the grid": (blocks.TileShader, "on_grid"), "tone controls": (tone.Tone, "apply"),
+STAGES = {"network": (model.ReliefModel, "run"), "reading, normalising": (window_loop.TileShader, "network_input"),
+          "blending onto the grid": (window_loop.TileShader, "on_grid"), "tone controls": (tone.Tone, "apply"),
           "writing (GDAL, DEFLATE)": (raster_io.ShadingWriter, "write"),
           "closing the file": (raster_io.ShadingWriter, "commit"), "planning, scan": (public, "plan_shading")}
 

@@ -19,7 +19,7 @@ from neural_hillshade_cli import cluster, cog, tiff
 from neural_hillshade_cli.cluster import ClusterRun
 from rasters import ROOT, read, write_dem
 from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, Window, cut, plan_run, shade_dem
-from relief_shading_plugin.core.blocking import block_tiles
+from relief_shading_plugin.core.blocks import block_tiles
 from relief_shading_plugin.core.grid import Grid
 from relief_shading_plugin.core.raster_io import ShadingWriter
 from relief_shading_plugin.core.windows import window_grid
@@ -214,7 +214,7 @@ def test_a_run_on_the_cluster_gives_the_cog_of_one_process(in_process, terrain, 
     started = time.perf_counter()
     with ClusterRun(BLOCK, report, "cpu", scheduler=in_process.scheduler_address) as run:
         plan = plan_run(terrain, str(tmp_path / "out.tif"), LAMBERT, OPTIONS, report, str(folder), scan=run.scan)
-        blocks, made = run.shade(plan, str(folder))
+        blocks, made = run.shade_blocks(plan, str(folder))
         workers = set(run.client.scheduler_info()["workers"])
     seconds = time.perf_counter() - started
     shaded = [block for block in cut(plan.area, BLOCK) if block != HOLE]
@@ -287,7 +287,7 @@ def test_a_block_that_fails_twice_is_shaded_on_its_third_try(in_process, hill, t
     tries = flaky_corner(2)
     with ClusterRun(BLOCK, Report(), scheduler=in_process.scheduler_address) as run:
         plan = plan_run(hill, str(tmp_path / "out.tif"), LAMBERT, OPTIONS, Report(), str(tmp_path), scan=run.scan)
-        blocks, _ = run.shade(plan, str(tmp_path))
+        blocks, _ = run.shade_blocks(plan, str(tmp_path))
     assert len(tries) == 2 and [block for block, _ in blocks] == cut(Window(0, 0, 160, 256), BLOCK)
     assert all(gdal.Open(path).RasterXSize == block.width for block, path in blocks)
 
@@ -297,7 +297,7 @@ def test_a_block_that_fails_three_times_fails_the_run_and_cancels_its_tasks(in_p
     with ClusterRun(BLOCK, Report(), scheduler=in_process.scheduler_address) as run:
         plan = plan_run(hill, str(tmp_path / "out.tif"), LAMBERT, OPTIONS, Report(), str(tmp_path), scan=run.scan)
         with pytest.raises(OSError, match=r"^the disk went away \(try 3\)$") as failure:
-            run.shade(plan, str(tmp_path))
+            run.shade_blocks(plan, str(tmp_path))
         deadline = time.monotonic() + 10
         while any(run.run in str(key) for key in in_process.scheduler.tasks) and time.monotonic() < deadline:
             time.sleep(0.05)

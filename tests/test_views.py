@@ -11,7 +11,7 @@ from rasters import dem, read
 from relief_shading_plugin.core import ShadeOptions, ShadingCache, shade_dem
 from relief_shading_plugin.core import model as model_module
 from relief_shading_plugin.core import plan as plan_module
-from relief_shading_plugin.core import shade as shade_module
+from relief_shading_plugin.core import public
 from relief_shading_plugin.core.grid import ground_cells, native_grid, shading_grid
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.raster_io import resampled
@@ -30,7 +30,7 @@ def corner_extent(path, row, col, height, width, factor=1.0):
 def counted(monkeypatch):
     """How often runs load a model and scan a DEM."""
     calls = {"load": 0, "scan": 0}
-    load, scan = model_module.load_model, shade_module.scan_area
+    load, scan = model_module.load_model, public.scan_area
 
     def counted_load(*args, **kwargs):
         calls["load"] += 1
@@ -40,8 +40,8 @@ def counted(monkeypatch):
         calls["scan"] += 1
         return scan(*args, **kwargs)
 
-    monkeypatch.setattr(shade_module, "load_model", counted_load)
-    monkeypatch.setattr(shade_module, "scan_area", counted_scan)
+    monkeypatch.setattr(public, "load_model", counted_load)
+    monkeypatch.setattr(public, "scan_area", counted_scan)
     return calls
 
 

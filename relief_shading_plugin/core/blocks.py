@@ -1,159 +1,87 @@
-"""Tile shading and the one block loop, in the manner of GDAL's GDALGeneric3x3Processing.
+"""An area cut into blocks along the tile lattice, for processes that shade one block each.
 
-The loop knows no model: per window of the output grid (in the order of a plan's windows) it has
-the tiles the window needs shaded (TileShader: the network on the DEM turned onto the lattice,
-weighted by the blending ramps), blends them, turns the result back onto the grid, applies the
-tone and water, writes the window and forgets the tiles no later window needs.
+A lattice tile that two blocks need is shaded by both: tiles overlap by their blend, so a seam between
+two blocks always costs at least the row (or column) of tiles it runs through, and one more where it
+runs through the overlap of two tiles. So seams run where they cross the fewest tiles, on the
+output's tiles (ALIGN cells, so that each block's tiles are the output's), and the count and shape of
+the blocks are those that keep the workers busy the shortest time, in tiles shaded.
 """
-import collections
+import dataclasses
 import math
-import threading
-import time
-from concurrent.futures import ThreadPoolExecutor
 
-import numpy as np
+from .windows import Window
 
-from .errors import Cancelled
-from .normalise import normalise_elevation
-from .raster_io import ShadingWriter
-from .sampling import sample, sample_axes
+ALIGN = 256          # cells: seams lie on the output's tiles
+LARGEST_WIDTH = 32768   # cells across a block: a block keeps a row of tiles as wide as itself in memory
+MORE_BLOCKS = 3      # blocks per worker tried beyond one
 
 
-AHEAD = 2   # tiles shaded ahead a thread, beyond those in the network, while a window is finished
+def block_tiles(plan, block):
+    """The lattice tiles (ty, tx) that shading `block` (a Window of the plan's grid) needs."""
+    whole = dataclasses.replace(plan, window=max(block.height, block.width))
+    return {tile for _, _, needed in whole.windows_of(block) for tile in needed}
 
 
-class TileShader:
-    """Shades lattice tiles (weighted by their blending ramps) and keeps them while windows need them."""
-
-    def __init__(self, model, elevations, rotation, tiles, z_range, k_range):
-        self.model, self.elevations, self.rotation, self.tiles = model, elevations, rotation, tiles
-        self.z_range, self.k_range = z_range, k_range
-        self.weights = tiles.ramp()[:, None] * tiles.across.ramp()[None, :]
-        self.cache = {}
-
-    def network_input(self, tile):
-        """The normalised elevations that tile (ty, tx) sees, from the DEM turned onto the lattice."""
-        (rows, cols), (ty, tx) = (self.tiles, self.tiles.across), tile
-        u = ty * rows.step + np.arange(rows.input_size) - rows.border
-        v = tx * cols.step + np.arange(cols.input_size) - cols.border
-        size = self.elevations.height, self.elevations.width
-        if self.rotation.identity:   # the lattice is the grid, shifted
-            rows, cols = u - self.rotation.offset[0], v - self.rotation.offset[1]
-            z = sample_axes(self.elevations.read, rows, cols, *size, limits=self.z_range)
+def _seam(plan, axis, ideal, low, high):
+    """The grid line near `ideal` (rows for axis 0, columns for 1), on ALIGN cells from `low` and strictly
+    between `low` and `high`, whose two sides share the fewest tiles; None where there is none."""
+    tiles = plan.tiles if axis == 0 else plan.tiles.across
+    area, step, reach = plan.area, tiles.step, tiles.output_size
+    first = low + max(1, math.ceil((ideal - step - low) / ALIGN)) * ALIGN
+    candidates = range(first, min(high, ideal + step + 1), ALIGN)
+    best = None
+    for line in candidates:
+        before, after = min(reach, line - low), min(reach, high - line)
+        if axis == 0:
+            sides = Window(line - before, area.col, before, area.width), Window(line, area.col, after, area.width)
         else:
-            z = sample(self.elevations.read, *self.rotation.to_grid(*np.meshgrid(u, v, indexing="ij")), *size,
-                       limits=self.z_range)
-        return normalise_elevation(z, *self.z_range, *self.k_range)[None, None]
-
-    def shaded(self, schedule):
-        """The shaded tiles of `schedule` (a list), in its order: the model's tiles_at_once in the network side
-        by side (a single tile, as a small view's, on all threads), the next tiles' inputs prepared
-        meanwhile, and as many shaded ahead while the caller finishes and writes a window (a tile's
-        shading is a few MB)."""
-        at_once = min(self.model.tiles_at_once, len(schedule)) or 1
-        network, ahead = threading.Semaphore(at_once), AHEAD * at_once + 1
-
-        def shade(tile):
-            network_input = self.network_input(tile)
-            with network:
-                return self.model.run(network_input, side_by_side=at_once > 1)[0, 0] * self.weights
-
-        pool, pending = ThreadPoolExecutor(max_workers=at_once + 1), collections.deque()
-        try:
-            for tile in schedule:
-                pending.append(pool.submit(shade, tile))
-                if len(pending) > ahead:
-                    yield pending.popleft().result()
-            while pending:
-                yield pending.popleft().result()
-        finally:   # cancelled or failed: the tiles not started are dropped
-            pool.shutdown(wait=True, cancel_futures=True)
-
-    def on_grid(self, needed, polygon, window):
-        """The blended shading turned back onto the cells of a window."""
-        u0, v0, values = self.blended(needed, polygon)
-        if self.rotation.identity:
-            top, left = window.row + self.rotation.offset[0] - u0, window.col + self.rotation.offset[1] - v0
-            return values[top:top + window.height, left:left + window.width]
-        rows = np.arange(window.row, window.row + window.height)
-        cols = np.arange(window.col, window.col + window.width)
-        u, v = self.rotation.to_lattice(*np.meshgrid(rows, cols, indexing="ij"))
-        return sample(lambda r, c, h, w: values[r:r + h, c:c + w], u - u0, v - v0, *values.shape)
-
-    def blended(self, needed, polygon):
-        """Blended shading on the lattice cells around a window; returns (origin u, origin v, values)."""
-        rows, cols = self.tiles, self.tiles.across
-        u0, v0 = (math.floor(polygon[:, i].min()) for i in (0, 1))
-        u1, v1 = (math.floor(polygon[:, i].max()) + 2 for i in (0, 1))
-        values = np.zeros((u1 - u0, v1 - v0), np.float32)
-        for ty, tx in needed:
-            a, c = ty * rows.step, tx * cols.step
-            top, left = max(a, u0), max(c, v0)
-            bottom, right = min(a + rows.output_size, u1), min(c + cols.output_size, v1)
-            if top < bottom and left < right:
-                values[top - u0:bottom - u0, left - v0:right - v0] += \
-                    self.cache[ty, tx][top - a:bottom - a, left - c:right - c]
-        return u0, v0, values
+            sides = Window(area.row, line - before, area.height, before), Window(area.row, line, area.height, after)
+        score = (len(block_tiles(plan, sides[0]) & block_tiles(plan, sides[1])), abs(line - ideal))
+        best = min(best, (score, line)) if best else (score, line)
+    return best and best[1]
 
 
-def _finished(plan, elevations, window, shading):
-    """A window's shading with water and the tone controls applied, and which of its cells hold data
-    (water does, unless it is to be nodata)."""
-    block = (window.row, window.col, window.height, window.width)
-    valid = elevations.valid(*block)
-    if plan.tone is None:
-        return shading, valid
-    rows = np.arange(window.row - 1, window.row + window.height + 1)
-    cols = np.arange(window.col - 1, window.col + window.width + 1)
-    shading = plan.tone.apply(shading, sample_axes(elevations.read, rows, cols, elevations.height, elevations.width))
-    if plan.water is not None:
-        ids = plan.water.ids(*block)
-        water = ids > 0
-        shading[water] = plan.tone.water_tone(plan.water.levels[ids[water]])
-        valid = valid & ~water if plan.water.nodata else valid | water
-    return shading, valid
+def _seams(plan, axis, count):
+    """count - 1 seams cutting the area into `count` parts along an axis (fewer where it is too small)."""
+    start, length = (plan.area.row, plan.area.height) if axis == 0 else (plan.area.col, plan.area.width)
+    lines, low = [start], start
+    for index in range(1, count):
+        line = _seam(plan, axis, start + round(length * index / count), low, start + length)
+        if line is not None and line > low:
+            lines.append(line)
+            low = line
+    return lines + [start + length]
 
 
-def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
-    """The block loop: shade the tiles each window needs, write the window, forget spent tiles.
-    Windows are cells of the grid; the writer's raster starts at grid cell `origin` (row, col)."""
-    last_use = {tile: i for i, (_, _, needed) in enumerate(windows) for tile in needed}
-    tiles = shader.shaded(list(last_use))   # dicts keep the order of first need
-    shaded, started = 0, time.perf_counter()
-    try:
-        for index, (window, polygon, needed) in enumerate(windows):
-            for tile in needed:
-                if tile not in shader.cache:
-                    if report.cancelled():
-                        raise Cancelled()
-                    shader.cache[tile] = next(tiles)
-                    if report.cancelled():   # also after the tile: a view of one tile stops before it is written
-                        raise Cancelled()
-                    shaded += 1
-                    report.progress(shaded / len(last_use))
-                    if shaded == 1 and len(last_use) > 1:
-                        seconds = time.perf_counter() - started
-                        report.info(f"The first tile took {seconds:.2f} s: about {seconds * len(last_use):.0f} s "
-                                    f"for all {len(last_use)} tiles on this computer.")
-            shading, valid = _finished(plan, elevations, window, shader.on_grid(needed, polygon, window))
-            writer.write(window.shifted(-origin[0], -origin[1]), shading, valid)
-            for tile in needed:
-                if last_use[tile] == index:
-                    del shader.cache[tile]
-    finally:
-        tiles.close()
-    return len(last_use)
+def _makespan(works, workers):
+    """The longest total work of a worker, blocks given largest first to the least busy worker."""
+    loads = [0] * workers
+    for work in sorted(works, reverse=True):
+        loads[loads.index(min(loads))] += work
+    return max(loads)
 
 
-def write_shading(plan, model, elevations, windows, path, area, report):
-    """Shade `windows` of `area` (a Window of the grid) into an 8-bit GeoTIFF of the area at `path`,
-    which appears only when complete. Returns (the file written, the tiles shaded)."""
-    writer = ShadingWriter(path, plan.area_grid(area), plan.projection, plan.metadata)
-    try:
-        shader = TileShader(model, elevations, plan.rotation, plan.tiles, plan.z_range, plan.k_range)
-        tile_count = _shade_windows(windows, shader, plan, elevations, writer, (area.row, area.col), report)
-        writer.commit()
-    except BaseException:
-        writer.discard()
-        raise
-    return writer.path, tile_count
+def lattice_blocks(plan, workers):
+    """Blocks (Windows, row by row) that cover plan.area, for `workers` processes of one core each; and
+    the tiles each needs, in the same order."""
+    area = plan.area
+    narrowest = math.ceil(area.width / LARGEST_WIDTH)
+    side = math.sqrt(workers * (1 + MORE_BLOCKS))
+    shapes = {(rows, cols) for rows in range(1, math.ceil(side * area.height / max(area.width, 1)) + 2)
+              for cols in range(narrowest, narrowest + math.ceil(side * area.width / max(area.height, 1)) + 2)
+              if rows * cols <= max(workers * (1 + MORE_BLOCKS), narrowest * rows)}
+    row_seams = {rows: _seams(plan, 0, rows) for rows, _ in shapes}
+    col_seams = {cols: _seams(plan, 1, cols) for _, cols in shapes}
+    known, best = {}, None
+    for rows, cols in sorted(shapes):
+        blocks = [Window(top, left, bottom - top, right - left)
+                  for top, bottom in zip(row_seams[rows], row_seams[rows][1:])
+                  for left, right in zip(col_seams[cols], col_seams[cols][1:])]
+        if max(block.width for block in blocks) > LARGEST_WIDTH and cols > narrowest:
+            continue
+        tiles = [known.setdefault(block, block_tiles(plan, block)) for block in blocks]
+        works = [len(needed) for needed in tiles]
+        score = (_makespan(works, workers), sum(works), len(blocks))
+        if best is None or score < best[0]:
+            best = score, blocks, tiles
+    return best[1], best[2]

@@ -4,7 +4,7 @@ import the core through this module (re-exported by the package) and nothing und
 
 A run is opened and checked (the DEM, the model), planned once for the whole raster (plan.py: the
 grid, the elevation and K ranges, the light's rotation and the tile lattice), then the windows of an
-area are shaded by the block loop (blocks.py). Because the lattice is global, any area of the grid
+area are shaded by the window loop (window_loop.py). Because the lattice is global, any area of the grid
 can be shaded apart from the rest (shade_area) and its cells come out as the whole run makes them:
 shade_dem shades the plan's area in one process, the cluster runner splits it over many.
 """
@@ -15,8 +15,8 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from .blocking import lattice_blocks
-from .blocks import write_shading
+from .blocks import lattice_blocks
+from .window_loop import write_shading
 from .cache import ShadingCache
 from .errors import Cancelled, ShadingError
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
@@ -30,8 +30,8 @@ from .space import check_free_space, disk_space_checked
 from .windows import Window, cut
 
 __all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
-           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "Window", "check_free_space",
-           "choose_model", "cut", "disk_space_checked", "find_python", "gdal_exceptions", "group", "install_folder_from",
+           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "Window", "check_free_space", "choose_model",
+           "cut", "disk_space_checked", "find_python", "gdal_exceptions", "group", "install_folder_from",
            "install_hint", "lattice_blocks", "load_model", "named", "naming", "onnxruntime_requirements",
            "parameter_named", "plan_run", "python_candidates", "scan_block", "shade_area", "shade_dem",
            "shipped_models"]
