@@ -30,6 +30,7 @@ from osgeo import gdal, osr
 from qgis_run import PLUGIN, ROOT, qgis_environment
 
 sys.path.insert(0, ROOT)
+from relief_shading_plugin.core import group  # noqa: E402
 from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models  # noqa: E402
 
 OUT = os.path.join(ROOT, "out", "bench")
@@ -41,7 +42,10 @@ CORE = ("import sys, time; sys.path.insert(0, {root!r});"
 
 
 PREVIEW = 1000   # cells a side of the preview extent, in the middle of the bench DEM
-TONES = {"aerial_perspective": 0.5, "contrast": 1.3, "brightness": 0.2, "flat_detail": 0.5}
+# every tone control of the parameter table, each at a setting that changes the shading (a new control
+# without one here stops the bench: its cost would go unmeasured)
+TONE_SETTINGS = {"aerial_perspective": 0.5, "contrast": 1.3, "brightness": 0.2, "flat_detail": 0.5}
+TONES = {control.name: TONE_SETTINGS[control.name] for control in group("tone")}
 PLAIN, TONED = ", large tiles chosen per raster, float", ", all four tone controls, float"   # row names' ends
 
 
