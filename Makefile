@@ -81,17 +81,18 @@ bench: setup package
 	$(PYTHON) scripts/bench_views.py
 	$(PYTHON) scripts/bench_live_view.py
 
-# mutation testing (mutmut, configured in pyproject.toml) of the modules named in MUTATE, one at a time and
-# niced (2 shared cores), each with the fast tests that reach it; `mutmut results` and `mutmut show NAME`
-# tell the survivors afterwards
+# mutation testing (mutmut, configured in pyproject.toml) of the core's modules named in MUTATE and the command
+# line's in MUTATE_CLI, one at a time and niced (2 shared cores), each with the fast tests that reach it;
+# `mutmut results` and `mutmut show NAME` tell the survivors afterwards
 MUTMUT := $(VENV)/bin/mutmut
 MUTATE ?= normalise tiling rotation sampling tone water
+MUTATE_CLI ?= cluster cog tiff
 mutants: setup
 	test -x $(MUTMUT) || $(PYTHON) -m pip install -q --disable-pip-version-check \
 	  "numpy==$$(/usr/bin/python3 -c 'import numpy; print(numpy.__version__)')" mutmut==3.10.0
 	rm -rf mutants
-	for module in $(MUTATE); do \
-	  NEURAL_HILLSHADE_SHARED=$(abspath ..)/shared nice $(MUTMUT) run "relief_shading_plugin.core.$$module.*" || exit 1; \
+	for module in $(addprefix relief_shading_plugin.core.,$(MUTATE)) $(addprefix neural_hillshade_cli.,$(MUTATE_CLI)); do \
+	  NEURAL_HILLSHADE_SHARED=$(abspath ..)/shared nice $(MUTMUT) run "$$module.*" || exit 1; \
 	done
 	$(MUTMUT) results
 
