@@ -4,8 +4,10 @@ import json
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
+import onnx
 import pytest
 
 # torch has a CPU wheel for Python 3.11 only (requirements.txt): on Debian 13 and unstable training is left out
@@ -17,6 +19,7 @@ from relief_shading_plugin.core.model import load_model
 from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
+from training.export import export
 from training.model import Shader, UNet, bandpass, lambert, network
 from training.prepare import prepare, slope_degrees
 from training.loss import ShadingLoss
@@ -238,6 +241,16 @@ def test_exported_model_matches_torch_on_a_real_dem_and_loads_in_the_plugin(smok
     assert (meta["input_tile_size"], meta["output_tile_size"], meta["cell_size_m"]) == ("160", "60", "10")
     assert meta["attribution"] == "Source: Federal Office of Topography swisstopo"
     assert meta["training_steps"] == "6" and meta["width"] == "4" and len(meta["z_range"].split()) == 2
+
+
+@pytest.mark.slow
+def test_the_export_warns_of_nothing_and_writes_one_self_contained_file(smoke, tmp_path):
+    path = tmp_path / "model.onnx"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # torch's TorchScript exporter, for one, is deprecated
+        export(str(smoke / "checkpoint.pt"), str(path))
+    assert os.listdir(tmp_path) == ["model.onnx"]            # the weights inside, no .data file beside it
+    assert not any(node.metadata_props for node in onnx.load(str(path)).graph.node)   # no stack traces
 
 
 def tile_extents(sampler, pairs, size=256):

@@ -7,6 +7,8 @@ The averaged (EMA) weights by default; --raw exports the optimiser's last weight
 """
 import argparse
 import os
+import re
+import warnings
 
 import onnx
 import torch
@@ -39,11 +41,15 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
     unet = network(cfg, state["z_range"])
     unet.load_state_dict(state[weights])
     shader = Shader(unet, geometry.border).eval()
-    torch.onnx.export(shader, torch.zeros(1, 1, cfg.input_size, cfg.input_size), onnx_path, dynamo=False,
-                      opset_version=17, input_names=["elevation"], output_names=["shading"],
-                      dynamic_axes={"elevation": {0: "n", 2: "height", 3: "width"},
-                                    "shading": {0: "n", 2: "shaded_height", 3: "shaded_width"}})
+    # torch.export's exporter (the TorchScript one is deprecated), at opset 18: it cannot write Pad for 17
+    with warnings.catch_warnings():   # torch 2.13 deep-copies its own tree specs, which it calls deprecated
+        warnings.filterwarnings("ignore", re.escape("`isinstance(treespec, LeafSpec)` is deprecated"), FutureWarning)
+        torch.onnx.export(shader, (torch.zeros(1, 1, cfg.input_size, cfg.input_size),), onnx_path, dynamo=True,
+                          opset_version=18, input_names=["elevation"], output_names=["shading"], verbose=False,
+                          dynamic_shapes={"elevation": {0: "n", 2: "height", 3: "width"}}, external_data=False)
     model = onnx.load(onnx_path)
+    for node in model.graph.node:   # the exporter's notes: stack traces naming this machine's paths
+        node.ClearField("metadata_props")
     z_min, z_max = state["z_range"]
     regions = "; ".join(f"{os.path.basename(source['dem'])} "
                         + (source["train_region"] if isinstance(source["train_region"], str)
