@@ -10,6 +10,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # the shared data beside the checkout; elsewhere for a copy of the tree (make mutants runs one in mutants/)
 SHARED = os.environ.get("NEURAL_HILLSHADE_SHARED", os.path.join(ROOT, "..", "shared"))
 DEMS = os.path.join(SHARED, "data", "dems")
+# the Terrain Tiles DEM of Interlaken, with Lake Thun and Lake Brienz
+INTERLAKEN = os.path.join(SHARED, "data", "interlaken", "dem_terraintiles_25m.tif")
 
 
 def dem(name):
@@ -22,6 +24,12 @@ def dem(name):
 def read(path):
     dataset = gdal.Open(str(path))
     return dataset.GetRasterBand(1).ReadAsArray(), dataset
+
+
+def bounds(dataset):
+    """(west, south, east, north) of a north-up raster."""
+    x0, dx, _, y0, _, dy = dataset.GetGeoTransform()
+    return np.array([x0, y0 + dy * dataset.RasterYSize, x0 + dx * dataset.RasterXSize, y0])
 
 
 def write_dem(path, array, geotransform=(0, 30, 0, 0, 0, -30), epsg=32611, nodata=None):

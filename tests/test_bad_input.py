@@ -12,23 +12,14 @@ from onnx import TensorProto, helper
 
 from qgis.core import QgsProcessingException, QgsProcessingFeedback
 
+from odd_inputs import MID_RUN, ODD_INPUTS, odd_input, sentence
 from onnx_graphs import METADATA, identity_crop, save
+from processing_run import run
 from qgis_run import shade as shade_from_the_shell
 from rasters import cut_short, dem, end_of_tiles, read, tiled_copy, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import Cancelled, Report, ShadeOptions, ShadingError, load_model, shade_dem
-from test_processing import provider, run  # noqa: F401 (the registered provider, processing.run)
-from test_qgis_process import installed  # noqa: F401 (the packaged plugin for qgis_process)
-
-LAMBERT = "models/analytic_lambert.onnx"
-
-
-@pytest.fixture
-def out_dir(tmp_path):
-    folder = tmp_path / "out"
-    folder.mkdir()
-    yield folder
-    assert os.listdir(folder) == [] or os.listdir(folder) == ["out.tif"], "no partial output left"
+from shading import LAMBERT
 
 
 def fails(source, out_dir, message, model=LAMBERT, **options):
@@ -266,42 +257,6 @@ def test_the_log_states_the_work_up_front_and_its_time_after_the_first_tile(san_
     assert plan < estimate and "tiles on this computer" in report.infos[estimate]
 
 
-# Odd input that ended in a traceback, and the one sentence each now gets: {dem} is the DEM's path, the
-# parameters are named as the client names them (CELL_SIZE, --cell-size). The San Gabriel Mountains are
-# 1197 x 643 cells of 30 m: 35.9 x 19.3 km, so that cells of 9645 m give the smallest shading, 4 x 2 cells.
-SMALLEST = "too few for the network: its smallest shading of this DEM is 4 x 2 cells (at least 2 a side)"
-ODD_INPUTS = {
-    "one row": ({}, "The DEM {dem} has only 500 x 1 cells, too few to shade: a single row or column has no slope "
-                    "across it; choose a DEM of at least 2 x 2 cells."),
-    "one column": ({}, "The DEM {dem} has only 1 x 500 cells, too few to shade: a single row or column has no slope "
-                       "across it; choose a DEM of at least 2 x 2 cells."),
-    "cells of 100 km": ({"cell_size": 100000}, "{cell_size} 100000 m shades the DEM on only 1 x 1 cells, " + SMALLEST +
-                        ", at {cell_size} 9645 m; choose at most that."),
-    "600 times its cells": ({"cell_size": 18000}, "{cell_size} 18000 m shades the DEM on only 2 x 1 cells, " +
-                            SMALLEST + ", at {cell_size} 9645 m; choose at most that."),
-    "map of 1:1e9": ({"map_scale": 1000000000}, "{map_scale} 1:1,000,000,000 asks for cells of 100000 m, which shade "
-                     "the DEM on only 1 x 1 cells, " + SMALLEST + ", at {map_scale} 1:96,450,000; choose at most that."),
-    "cut short": ({}, "The DEM {dem} cannot be read from row 0, column 0 on: the file is damaged or incomplete, or its "
-                      "disk went away during the run; copy it again whole (or reconnect its disk) and shade again."),
-}
-
-
-def odd_input(case, folder):
-    """(the DEM, the options as ShadeOptions' fields) of a case of ODD_INPUTS, made in `folder`."""
-    options, _ = ODD_INPUTS[case]
-    if case in ("one row", "one column"):
-        ramp = np.linspace(100, 600, 500)[None, :]
-        return write_dem(folder / "line.tif", ramp if case == "one row" else ramp.T), options
-    if case == "cut short":
-        return cut_short(tiled_copy(dem("san_gabriel_mountains_30m"), folder / "cut.tif")), options
-    return dem("san_gabriel_mountains_30m"), options
-
-
-def sentence(case, source, names):
-    """The sentence of a case, its parameters named by names(field)."""
-    return ODD_INPUTS[case][1].format(dem=source, cell_size=names("cell_size"), map_scale=names("map_scale"))
-
-
 def processing_name(field):
     return field.upper()
 
@@ -322,7 +277,7 @@ def test_the_smallest_shading_named_is_made(san_gabriel, out_dir, options):
 
 
 @pytest.mark.parametrize("case", ODD_INPUTS)
-def test_odd_input_gets_one_sentence_in_qgis(provider, case, tmp_path, out_dir):  # noqa: F811
+def test_odd_input_gets_one_sentence_in_qgis(provider, case, tmp_path, out_dir):
     source, options = odd_input(case, tmp_path)
     parameters = {processing_name(field): value for field, value in options.items()}
     with pytest.raises(QgsProcessingException) as refused:
@@ -331,7 +286,7 @@ def test_odd_input_gets_one_sentence_in_qgis(provider, case, tmp_path, out_dir):
 
 
 @pytest.mark.parametrize("case", ["one row", "cells of 100 km", "map of 1:1e9", "cut short"])
-def test_odd_input_gets_one_sentence_from_qgis_process(installed, case, tmp_path, out_dir):  # noqa: F811
+def test_odd_input_gets_one_sentence_from_qgis_process(installed, case, tmp_path, out_dir):
     source, options = odd_input(case, tmp_path)
     parameters = {processing_name(field): value for field, value in options.items()}
     done, _ = shade_from_the_shell({"INPUT": source, "MODEL_FILE": LAMBERT, **parameters,
@@ -352,10 +307,6 @@ class CutsTheDemShort(Report):
             os.truncate(self.path, self.end)
 
 
-MID_RUN = ("The DEM {dem} cannot be read from row 0, column 0 on: the file is damaged or incomplete, or its disk "
-           "went away during the run; copy it again whole (or reconnect its disk) and shade again.")
-
-
 @pytest.mark.parametrize("cell_size", [None, 45.0], ids=["its own cells", "resampled"])
 def test_a_dem_that_goes_away_during_the_run_gets_one_sentence(tmp_path, out_dir, cell_size):
     """Planned on the whole DEM, then cut short: the shading's reads (of a resampled DEM: its VRT's) fail."""
@@ -365,7 +316,7 @@ def test_a_dem_that_goes_away_during_the_run_gets_one_sentence(tmp_path, out_dir
     assert str(refused.value) == MID_RUN.format(dem=source)
 
 
-def test_a_dem_that_goes_away_during_the_run_gets_one_sentence_in_qgis(provider, tmp_path, out_dir):  # noqa: F811
+def test_a_dem_that_goes_away_during_the_run_gets_one_sentence_in_qgis(provider, tmp_path, out_dir):
     source = tiled_copy(dem("san_gabriel_mountains_30m"), tmp_path / "dem.tif")
     cut = CutsTheDemShort(source)
 

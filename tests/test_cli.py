@@ -3,62 +3,15 @@ import os
 import pty
 import signal
 import subprocess
-import sys
 
-import numpy as np
 import pytest
 from osgeo import gdal
-from osgeo_utils.samples.validate_cloud_optimized_geotiff import validate
 
+from command_line import COMMAND, assert_same_shading, bad, cli, cli_meanwhile
+from odd_inputs import MID_RUN, ODD_INPUTS, odd_input, sentence
 from rasters import crop_dem, end_of_tiles, read, tiled_copy
 from relief_shading_plugin.core import ShadeOptions, shade_dem
-from test_bad_input import MID_RUN, ODD_INPUTS, odd_input, sentence
-
-COMMAND = os.path.join(os.path.dirname(sys.executable), "neural-hillshade")
-LAMBERT = "models/analytic_lambert.onnx"
-
-
-def cli(*args, cwd=None, **popen):
-    """Run the installed command; returns the finished process (text stdout and stderr)."""
-    return subprocess.run([COMMAND, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=300, **popen)
-
-
-def assert_same_shading(cog, reference):
-    """`cog` is a valid Cloud-Optimized GeoTIFF with overviews and holds, at full resolution, the pixels,
-    georeference, nodata and metadata of the core's GeoTIFF `reference`."""
-    warnings, errors, _ = validate(str(cog), full_check=True)
-    assert errors == [] and warnings == []
-    ours, theirs = gdal.Open(str(cog)), gdal.Open(str(reference))
-    assert ours.GetMetadata("IMAGE_STRUCTURE")["LAYOUT"] == "COG"
-    assert ours.GetMetadata("IMAGE_STRUCTURE")["COMPRESSION"] == "DEFLATE"
-    band = ours.GetRasterBand(1)
-    if max(ours.RasterXSize, ours.RasterYSize) > 512:   # more than one 512-cell tile: overviews down to one
-        assert band.GetOverviewCount() >= 1 and abs(band.GetOverview(0).XSize - ours.RasterXSize / 2) <= 1
-        smallest = band.GetOverview(band.GetOverviewCount() - 1)
-        assert max(smallest.XSize, smallest.YSize) <= 512
-    else:
-        assert band.GetOverviewCount() == 0
-    np.testing.assert_array_equal(ours.ReadAsArray(), theirs.ReadAsArray())
-    assert ours.GetGeoTransform() == theirs.GetGeoTransform()
-    assert ours.GetSpatialRef().IsSame(theirs.GetSpatialRef())
-    assert ours.GetMetadata() == theirs.GetMetadata()
-    assert band.GetNoDataValue() == theirs.GetRasterBand(1).GetNoDataValue() == 0
-    assert band.GetDescription() == theirs.GetRasterBand(1).GetDescription()
-
-
-@pytest.fixture(scope="module")
-def piece(san_gabriel, tmp_path_factory):
-    """A 700 x 400 piece of the San Gabriel Mountains, copied: the tests never write beside shared data."""
-    return crop_dem(san_gabriel, tmp_path_factory.mktemp("dem") / "piece.tif", 300, 100, 700, 400)
-
-
-@pytest.fixture
-def out_dir(tmp_path):
-    """The output folder; whatever a run does, it leaves nothing there but OUTPUT."""
-    folder = tmp_path / "out"
-    folder.mkdir()
-    yield folder
-    assert [name for name in os.listdir(folder) if name != "out.tif"] == []
+from shading import LAMBERT
 
 
 def test_help_speaks_of_the_map():
@@ -131,16 +84,6 @@ def test_progress_lines_without_a_terminal_and_a_bar_on_one(piece, out_dir):
     assert b"\r[" in shown and b"] 100%" in shown
 
 
-def bad(args, message, out_dir, cwd=None):
-    """A bad input: one line on stderr naming it, exit status 2, no output."""
-    done = cli(*args, cwd=cwd)
-    assert done.returncode == 2, (done.stdout, done.stderr)
-    assert done.stderr.count("\n") == 1 and done.stderr.startswith("neural-hillshade: error: ")
-    assert message in done.stderr, done.stderr
-    assert "Traceback" not in done.stdout + done.stderr
-    assert not (out_dir / "out.tif").exists()
-
-
 @pytest.mark.parametrize("options, message", [
     (["--azimuth", "west"], "argument --azimuth: 'west' is not a number"),
     (["--azimuth", "400"], "argument --azimuth: 400 is out of range: give from 0 to 360"),
@@ -198,16 +141,6 @@ def test_the_output_is_never_the_model(piece, tmp_path, models):
     before = model.read_bytes()
     bad(["--model-file", model, piece, model], "is the model file", tmp_path)
     assert model.read_bytes() == before and os.listdir(tmp_path) == ["model.tif"]
-
-
-def cli_meanwhile(when, action, *args):
-    """Run the command in a process of its own where `action` (a line of Python) runs when the log prints a
-    line that starts with `when`: what another program or the network does in the middle of a run."""
-    code = "\n".join(("import contextlib, os, shutil, sys", "from neural_hillshade_cli import main",
-                      "log = main.TerminalReport.info", "def info(self, message):", "    log(self, message)",
-                      f"    if message.startswith({when!r}):", f"        {action}", "main.TerminalReport.info = info",
-                      "sys.exit(main.main(sys.argv[1:]))"))
-    return subprocess.run([sys.executable, "-c", code, *map(str, args)], capture_output=True, text=True, timeout=300)
 
 
 def one_sentence(done, sentence, out_dir):

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from osgeo import gdal, ogr, osr
 
+from command_line import assert_same_shading, bad, cli
 from rasters import assert_as_in_the_whole_run
 from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import GPU_PROVIDERS, model_for_map_scale, shipped_models
-from test_cli import LAMBERT, assert_same_shading, bad, cli, out_dir, piece  # noqa: F401 (fixtures)
-from test_dask import Cluster, terrain  # noqa: F401 (a fixture)
+from shading import LAMBERT
 
 NETWORK = "models/neural_swisstopo_smr100.onnx"
 
@@ -229,14 +229,7 @@ def test_bad_extents_and_water_layers(piece, lakes, out_dir):
     bad(["--water", lakes, "--water-layer", "rivers", piece, out_dir / "out.tif"], "has no layer 'rivers'", out_dir)
 
 
-# on a Dask cluster: the same pixels as one process
-
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    cluster = Cluster(tmp_path_factory.mktemp("cluster"), workers=2)
-    yield cluster
-    cluster.stop()
-
+# on a Dask cluster (the fixture `cluster`): the same pixels as one process
 
 @pytest.mark.parametrize("water", [False, True], ids=["extent", "extent-water"])
 def test_an_extent_and_water_on_a_cluster(cluster, terrain, tmp_path, water):

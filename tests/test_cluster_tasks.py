@@ -18,6 +18,7 @@ from osgeo_utils.samples.validate_cloud_optimized_geotiff import validate
 from neural_hillshade_cli import cluster, cog, tiff
 from neural_hillshade_cli.cluster import ClusterRun
 from rasters import ROOT, read, write_dem
+from recorder import Recorder
 from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, Window, cut, plan_run, shade_dem
 from relief_shading_plugin.core.blocks import block_tiles
 from relief_shading_plugin.core.grid import Grid
@@ -31,17 +32,6 @@ HOLE = Window(128, 0, BLOCK, BLOCK)   # the terrain's cells without data: one bl
 # a cluster whose workers are threads of this process, only its errors logged; its dashboard on a free
 # port (None still takes 8787, and a second cluster beside the first warns)
 IN_PROCESS = dict(processes=False, dashboard_address=":0", worker_dashboard_address=None, silence_logs=logging.ERROR)
-
-
-class RecordingReport(Report):
-    def __init__(self):
-        self.lines, self.fractions = [], []
-
-    def info(self, message):
-        self.lines.append(message)
-
-    def progress(self, fraction):
-        self.fractions.append(fraction)
 
 
 @pytest.fixture(scope="module")
@@ -132,15 +122,15 @@ def test_peak_memory_is_the_processs_high_water_mark_in_megabytes():
 
 
 def test_the_scan_on_the_cluster_finds_the_range_the_nodata_and_the_blocks_without_data(in_process, terrain):
-    report = RecordingReport()
+    report = Recorder()
     started = time.perf_counter()
     with ClusterRun(BLOCK, report, scheduler=in_process.scheduler_address) as run:
         assert run.scan(terrain, 1, 300, 400) == _run_here(terrain)
     seconds = time.perf_counter() - started
     assert run.empty == {(HOLE.row, HOLE.col)}
-    assert report.lines[0] == "Scanning the elevations on 2 workers."
-    assert _one_number(r"Scanned 120,000 cells in (\d+\.\d) s\.", report.lines)[0] <= seconds + 0.05
-    assert len(report.lines) == 2
+    assert report.infos[0] == "Scanning the elevations on 2 workers."
+    assert _one_number(r"Scanned 120,000 cells in (\d+\.\d) s\.", report.infos)[0] <= seconds + 0.05
+    assert len(report.infos) == 2
     # the progress by cells scanned: 12 blocks of 128 x 128 cells or fewer
     sizes = sorted(block.size for block in cut(Window(0, 0, 300, 400), BLOCK))
     steps = np.diff([0.0] + report.fractions) * 120_000
@@ -209,7 +199,7 @@ def test_a_run_on_the_cluster_gives_the_cog_of_one_process(in_process, terrain, 
     """Blocks of 128 cells, one of them without data; the COG (with three overviews) the same as one
     process makes, its pixels those of the core's GeoTIFF; the run's messages and progress."""
     monkeypatch.setattr(cog, "LARGEST_OVERVIEW", 64)
-    report, folder = RecordingReport(), tmp_path / "run"
+    report, folder = Recorder(), tmp_path / "run"
     folder.mkdir()
     started = time.perf_counter()
     with ClusterRun(BLOCK, report, "cpu", scheduler=in_process.scheduler_address) as run:
@@ -222,11 +212,11 @@ def test_a_run_on_the_cluster_gives_the_cog_of_one_process(in_process, terrain, 
     assert [square for square, _ in made] == [Window(0, 0, 300, 400)] and made[0][1]["worker"] in workers
     assert gdal.GetCacheMax() == cluster.GDAL_CACHE
 
-    assert "Shading 11 blocks of up to 128 x 128 cells on 2 workers (1 block without data left empty)." in report.lines
-    first_block = _one_number(r"The first block took (\d+\.\d) s on a worker\.", report.lines)[0]
+    assert "Shading 11 blocks of up to 128 x 128 cells on 2 workers (1 block without data left empty)." in report.infos
+    first_block = _one_number(r"The first block took (\d+\.\d) s on a worker\.", report.infos)[0]
     tiles, cells, last_block, one_process, ratio, overviews, peak = _one_number(
         r"Shaded (\d+) tiles \(([\d,]+) cells computed\) in 11 blocks in (\d+\.\d) s \(one process shades (\d+): "
-        r"x(\d\.\d{3})\), the overviews in 1 square by (\d+\.\d) s; peak memory of a worker (\d+) MB\.", report.lines)
+        r"x(\d\.\d{3})\), the overviews in 1 square by (\d+\.\d) s; peak memory of a worker (\d+) MB\.", report.infos)
     assert tiles == sum(len(block_tiles(plan, block)) for block in shaded) and cells == tiles * 256 * 256
     assert one_process == plan.tile_count and ratio == round(tiles / one_process, 3) > 1
     assert first_block <= last_block + 0.05 and last_block <= overviews + 0.05 and overviews <= seconds + 0.05
@@ -307,16 +297,16 @@ def test_a_block_that_fails_three_times_fails_the_run_and_cancels_its_tasks(in_p
 
 
 def test_a_run_waits_for_a_worker_to_join_the_scheduler():
-    report = RecordingReport()
+    report = Recorder()
     with LocalCluster(n_workers=0, threads_per_worker=1, **IN_PROCESS) as empty, \
             ClusterRun(None, report, scheduler=empty.scheduler_address) as run, \
             concurrent.futures.ThreadPoolExecutor(1) as pool:
         assert run.client.scheduler_info()["workers"] == {}
         joined = pool.submit(run.workers)
         deadline = time.monotonic() + 10
-        while not report.lines and time.monotonic() < deadline:
+        while not report.infos and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert report.lines == ["Waiting for a worker to join the scheduler."] and not joined.done()
+        assert report.infos == ["Waiting for a worker to join the scheduler."] and not joined.done()
         empty.scale(1)
         assert joined.result(timeout=30) == 1
 

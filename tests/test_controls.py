@@ -10,30 +10,19 @@ import pytest
 from osgeo import gdal
 from scipy import ndimage
 
-from rasters import SHARED, assert_as_in_the_whole_run, dem, read, write_dem
+from rasters import INTERLAKEN, assert_as_in_the_whole_run, dem, read, write_dem
 from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
-from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers, load_model,
+from relief_shading_plugin.core.model import (CPU_PROVIDER, GPU_PROVIDERS, execution_providers,
                                               model_for_map_scale, shipped_models)
 from relief_shading_plugin.core.scale import cell_size_for_scale
 from relief_shading_plugin.core.slope import horn_gradients
-from scripts.water_polygons import INTERLAKEN_LAKES, water_polygons
+from shading import BLACK, NETWORK, WHITE, shade_dem_and_read
 
-NETWORK = shipped_models()["neural_swisstopo_smr100"]
-BORDER = load_model(NETWORK).info.tiles.border
-INTERLAKEN = os.path.join(SHARED, "data", "interlaken", "dem_terraintiles_25m.tif")
 TONES = {"aerial_perspective": 0.6, "contrast": 1.5, "brightness": 0.4, "flat_detail": 1.0}
 # the README's figures, stated here rather than taken from the code under test
 FLAT_GREY = (1 + 254 * 0.77, 1 + 254 * 0.80)   # "the network's grey of flat land ... 0.77 - 0.80", as grey levels
-INTERLAKEN_WATER = 198        # "the water's tone has std 0 (one grey level, 198)"
 FLAT_DETAIL_STEEP = 10.0      # degrees: "fading smoothly to none at 10°"
-BLACK, WHITE = 1, 255         # shading 0 and 1 as grey levels (0 is nodata)
-
-
-def shaded(tmp_path, source, name="out", report=None, **options):
-    path = str(tmp_path / f"{name}.tif")
-    shade_dem(source, path, NETWORK, ShadeOptions(**options), report)
-    return read(path)[0].astype(int)
 
 
 @pytest.fixture(scope="module")
@@ -43,18 +32,12 @@ def helens():
 
 @pytest.fixture(scope="module")
 def helens_default(helens, tmp_path_factory):
-    return shaded(tmp_path_factory.mktemp("default"), helens)
-
-
-@pytest.fixture(scope="module")
-def lakes(tmp_path_factory):
-    if not os.path.exists(INTERLAKEN):
-        pytest.skip("the shared data is not here")
-    return water_polygons(INTERLAKEN, str(tmp_path_factory.mktemp("water") / "lakes.gpkg"), **INTERLAKEN_LAKES)
+    return shade_dem_and_read(helens, NETWORK, tmp_path_factory.mktemp("default")).levels
 
 
 def test_empty_or_neutral_controls_leave_the_shading_as_it_is(helens, helens_default, tmp_path):
-    neutral = shaded(tmp_path, helens, aerial_perspective=0, contrast=1, brightness=0, flat_detail=0, device="auto")
+    neutral = shade_dem_and_read(helens, NETWORK, tmp_path, aerial_perspective=0, contrast=1, brightness=0,
+                                 flat_detail=0, device="auto").levels
     assert np.array_equal(neutral, helens_default)
 
 
@@ -68,9 +51,10 @@ def test_every_control_is_the_same_in_any_window(helens, lakes, tmp_path, contro
         options[control] = TONES[control]
     if control == "all":
         options.update(TONES)
-    whole = shaded(tmp_path, source, "whole", **options)
-    assert np.array_equal(shaded(tmp_path, source, "windows", window=97, **options), whole)
-    assert not np.array_equal(shaded(tmp_path, source, "plain", azimuth=azimuth), whole), "the control acts"
+    whole = shade_dem_and_read(source, NETWORK, tmp_path, "whole", **options).levels
+    assert np.array_equal(shade_dem_and_read(source, NETWORK, tmp_path, "windows", window=97, **options).levels, whole)
+    plain = shade_dem_and_read(source, NETWORK, tmp_path, "plain", azimuth=azimuth).levels
+    assert not np.array_equal(plain, whole), "the control acts"
 
 
 def departure(shading, z, quantile):
@@ -84,7 +68,8 @@ def departure(shading, z, quantile):
 def test_aerial_perspective_crisps_peaks_and_lets_valleys_recede(tmp_path, amount):
     source = dem("san_gabriel_mountains_30m")
     z = read(source)[0].astype(float)
-    plain, aerial = shaded(tmp_path, source, "plain"), shaded(tmp_path, source, aerial_perspective=amount)
+    plain = shade_dem_and_read(source, NETWORK, tmp_path, "plain").levels
+    aerial = shade_dem_and_read(source, NETWORK, tmp_path, aerial_perspective=amount).levels
     peaks = departure(aerial, z, 0.8) / departure(plain, z, 0.8)
     valleys = departure(aerial, z, 0.2) / departure(plain, z, 0.2)
     if amount > 0:
@@ -99,7 +84,8 @@ def test_contrast_and_aerial_perspective_pivot_on_flat_lands_grey(tmp_path, cont
     """A plain (Dallas) keeps its grey, the network's grey of flat land: at CONTRAST 2 its mean stays at
     198.5 (197.7 without), not white, while its departures from that grey grow."""
     source = dem("dallas_flat_lowland_3arcsec")
-    plain, changed = shaded(tmp_path, source, "plain"), shaded(tmp_path, source, **control)
+    plain = shade_dem_and_read(source, NETWORK, tmp_path, "plain").levels
+    changed = shade_dem_and_read(source, NETWORK, tmp_path, **control).levels
     assert FLAT_GREY[0] - 2 < plain.mean() < FLAT_GREY[1] + 2
     assert abs(changed.mean() - plain.mean()) < 1.5 and (changed == WHITE).mean() < 0.001, changed.mean()
     if "contrast" in control:
@@ -109,20 +95,14 @@ def test_contrast_and_aerial_perspective_pivot_on_flat_lands_grey(tmp_path, cont
 
 
 def test_contrast_strengthens_the_relief_of_mountains(lakes, tmp_path):
-    water = shaded(tmp_path, INTERLAKEN, "water", water=lakes)
-    strong = shaded(tmp_path, INTERLAKEN, "strong", water=lakes, contrast=2.0)
-    lake = read(shaded_nodata(tmp_path, lakes))[0] == 0
+    water = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "water", water=lakes).levels
+    strong = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "strong", water=lakes, contrast=2.0).levels
+    lake = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "lakes_nodata", water=lakes, water_nodata=True).levels == 0
     assert np.std(strong[~lake]) > 1.6 * np.std(water[~lake])
 
 
-def shaded_nodata(tmp_path, lakes):
-    path = str(tmp_path / "lakes_nodata.tif")
-    shade_dem(INTERLAKEN, path, NETWORK, ShadeOptions(water=lakes, water_nodata=True))
-    return path
-
-
 def test_brightness_lightens_the_middle_tones(helens, helens_default, tmp_path):
-    light = shaded(tmp_path, helens, brightness=0.4)
+    light = shade_dem_and_read(helens, NETWORK, tmp_path, brightness=0.4).levels
     data = helens_default > 0
     assert light[data].mean() > helens_default[data].mean() + 10 and np.all(light[data] >= helens_default[data])
     assert np.array_equal(light == 0, helens_default == 0), "nodata stays nodata"
@@ -147,8 +127,10 @@ def test_brightness_keeps_black_black_and_white_white(models, tmp_path, brightne
 
 def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(tmp_path):
     lowland, mountains = dem("dallas_flat_lowland_3arcsec"), dem("san_gabriel_mountains_30m")
-    assert np.std(shaded(tmp_path, lowland, flat_detail=1.0)) > 2 * np.std(shaded(tmp_path, lowland, "plain"))
-    plain, detail = shaded(tmp_path, mountains, "plain_m"), shaded(tmp_path, mountains, "detail_m", flat_detail=1.0)
+    lowland_detail = shade_dem_and_read(lowland, NETWORK, tmp_path, flat_detail=1.0).levels
+    assert np.std(lowland_detail) > 2 * np.std(shade_dem_and_read(lowland, NETWORK, tmp_path, "plain").levels)
+    plain = shade_dem_and_read(mountains, NETWORK, tmp_path, "plain_m").levels
+    detail = shade_dem_and_read(mountains, NETWORK, tmp_path, "detail_m", flat_detail=1.0).levels
     p, q = horn_gradients(np.pad(read(mountains)[0].astype(float), 1, mode="reflect", reflect_type="odd"), 30.0)
     steep = np.degrees(np.arctan(np.hypot(p, q))) >= FLAT_DETAIL_STEEP
     assert steep.mean() > 0.5 and np.array_equal(detail[steep], plain[steep])
@@ -158,7 +140,7 @@ def test_flat_detail_brings_out_lowland_landforms_and_leaves_steep_slopes_alone(
 @pytest.mark.parametrize("azimuth", [None, 200])
 def test_a_preview_extent_shades_those_cells_as_the_whole_run(helens, tmp_path, azimuth):
     """Mount St Helens has holes, so the preview's fill of only its own cells is checked too."""
-    whole = shaded(tmp_path, helens, "whole", azimuth=azimuth)
+    whole = shade_dem_and_read(helens, NETWORK, tmp_path, "whole", azimuth=azimuth).levels
     x0, cell, _, y0, _, _ = gdal.Open(helens).GetGeoTransform()
     extent = (x0 + 50 * cell + 7, y0 - 300 * cell - 3, x0 + 250 * cell - 5, y0 - 100 * cell + 2)
     log = Recorder()

@@ -8,19 +8,20 @@ import numpy as np
 import pytest
 from osgeo import gdal, ogr, osr
 from qgis.core import (NULL, Qgis, QgsApplication, QgsFeature, QgsGeometry, QgsProcessingException,
-                       QgsProcessingFeatureSourceDefinition, QgsProcessingFeedback, QgsProcessingModelAlgorithm,
+                       QgsProcessingFeatureSourceDefinition, QgsProcessingModelAlgorithm,
                        QgsProcessingModelChildAlgorithm, QgsProcessingModelChildParameterSource,
                        QgsProcessingModelOutput, QgsProcessingModelParameter, QgsProcessingParameterDefinition,
                        QgsProcessingParameterExtent, QgsProcessingParameterFeatureSource,
                        QgsProcessingParameterRasterLayer, QgsProject, QgsVectorLayer)
 
+from processing_run import model_output, run
 from qgis_run import ROOT, shade as shade_from_the_shell
 from rasters import assert_as_in_the_whole_run, dem, read
+from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, parameter_named, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.water import memory_vectors
 from relief_shading_plugin.shade_algorithm import POLYGONS
-from test_processing import model_output, provider, run  # noqa: F401 (the registered provider, processing.run)
 
 OPTIONAL = (Qgis.ProcessingParameterFlag.Optional if hasattr(Qgis, "ProcessingParameterFlag")
             else QgsProcessingParameterDefinition.Flag.FlagOptional)
@@ -41,23 +42,11 @@ def volcano():
 
 
 @pytest.fixture(scope="module")
-def plain(provider, volcano, tmp_path_factory):  # noqa: F811 (the imported fixture)
+def plain(provider, volcano, tmp_path_factory):
     """The volcano shaded with today's parameters only: what every control is compared with."""
     output = str(tmp_path_factory.mktemp("plain") / "plain.tif")
     run({"INPUT": volcano, "OUTPUT": output})
     return output
-
-
-class Log(QgsProcessingFeedback):
-    def __init__(self):
-        super().__init__()
-        self.lines = []
-
-    def pushInfo(self, info):  # noqa: N802 (QGIS's names)
-        self.lines.append(info)
-
-    def pushWarning(self, warning):  # noqa: N802
-        self.lines.append(warning)
 
 
 def pixels(path):
@@ -143,7 +132,7 @@ def memory_water(*wkts, geometry="Polygon"):
 # --- the parameters ---------------------------------------------------------------------------------
 
 
-def test_controls_are_registered_in_dialog_order_optional_short_and_explained(provider):  # noqa: F811
+def test_controls_are_registered_in_dialog_order_optional_short_and_explained(provider):
     algorithm = QgsApplication.processingRegistry().algorithmById("neuralhillshade:shade")
     names = [p.name() for p in algorithm.parameterDefinitions()]
     # after CELL_SIZE, before the advanced tiling; the device last of the advanced ones
@@ -170,13 +159,13 @@ def test_controls_are_registered_in_dialog_order_optional_short_and_explained(pr
 @pytest.mark.parametrize("name, value", [("CONTRAST", 0.05), ("CONTRAST", 11), ("AERIAL_PERSPECTIVE", -1.5),
                                          ("BRIGHTNESS", 1.2), ("FLAT_DETAIL", -0.1), ("MAP_SCALE", 500),
                                          ("DEVICE", "tpu")])
-def test_values_out_of_range_are_refused_before_any_work(provider, volcano, tmp_path, name, value):  # noqa: F811
+def test_values_out_of_range_are_refused_before_any_work(provider, volcano, tmp_path, name, value):
     with pytest.raises(QgsProcessingException, match=name):
         run({"INPUT": volcano, name: value, "OUTPUT": str(tmp_path / "out.tif")})
     assert os.listdir(tmp_path) == []
 
 
-def test_water_must_be_polygons(provider, volcano, tmp_path):  # noqa: F811
+def test_water_must_be_polygons(provider, volcano, tmp_path):
     rivers = memory_water("LINESTRING(-122.22 46.14, -122.19 46.17)", geometry="LineString")
     with pytest.raises(QgsProcessingException, match="WATER"):
         run({"INPUT": volcano, "WATER": rivers, "OUTPUT": str(tmp_path / "out.tif")})
@@ -185,7 +174,7 @@ def test_water_must_be_polygons(provider, volcano, tmp_path):  # noqa: F811
 # --- defaults and the tone controls ---------------------------------------------------------------------
 
 
-def test_defaults_and_neutral_values_shade_byte_for_byte_as_before(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_defaults_and_neutral_values_shade_byte_for_byte_as_before(provider, volcano, plain, tmp_path):
     """Today's parameters give the core's own default shading; neutral or NULL controls change no byte."""
     core = str(tmp_path / "core.tif")
     shade_dem(volcano, core, shipped_models()["neural_swisstopo_smr100"], ShadeOptions())
@@ -245,7 +234,7 @@ def test_each_control_changes_the_shading_as_its_help_says(provider, volcano, pl
 # --- the preview extent ---------------------------------------------------------------------------------
 
 
-def test_extent_in_another_crs_shades_those_cells_as_the_whole_run(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_extent_in_another_crs_shades_those_cells_as_the_whole_run(provider, volcano, plain, tmp_path):
     """A preview drawn in longitude and latitude on a projected DEM: the cells it covers, as the whole run."""
     west, east, south, north = -122.22, -122.16, 46.15, 46.21
     output = str(tmp_path / "preview.tif")
@@ -265,7 +254,7 @@ def test_extent_in_another_crs_shades_those_cells_as_the_whole_run(provider, vol
     assert 0.2 < preview.size / whole.size < 0.5 and preview.min() > 0
 
 
-def test_extent_in_the_dems_own_crs_is_x_min_x_max_y_min_y_max(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_extent_in_the_dems_own_crs_is_x_min_x_max_y_min_y_max(provider, volcano, plain, tmp_path):
     """QGIS's extent string orders x min, x max, y min, y max; edges on cell edges take exactly those cells."""
     x0, dx, _, y0, _, dy = gdal.Open(volcano).GetGeoTransform()
     cols, rows = (100, 200), (150, 270)
@@ -276,7 +265,7 @@ def test_extent_in_the_dems_own_crs_is_x_min_x_max_y_min_y_max(provider, volcano
     assert_as_in_the_whole_run(pixels(output), pixels(plain)[rows[0]:rows[1], cols[0]:cols[1]])
 
 
-def test_extent_beside_the_dem_is_refused(provider, volcano, tmp_path):  # noqa: F811
+def test_extent_beside_the_dem_is_refused(provider, volcano, tmp_path):
     with pytest.raises(QgsProcessingException, match="(?i)extent"):
         run({"INPUT": volcano, "EXTENT": "10,11,50,51 [EPSG:4326]", "OUTPUT": str(tmp_path / "out.tif")})
     assert os.listdir(tmp_path) == []
@@ -290,7 +279,7 @@ def _water_cells(output, plain, wkt):
     return cells_inside(wkt, 4326, output), (pixels(output) == 0) & (pixels(plain) > 0)
 
 
-def test_water_from_a_memory_layer_in_another_crs_as_no_data(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_water_from_a_memory_layer_in_another_crs_as_no_data(provider, volcano, plain, tmp_path):
     output = str(tmp_path / "water.tif")
     run({"INPUT": volcano, "WATER": memory_water(LAKE), "WATER_NODATA": True, "OUTPUT": output})
     lake, emptied = _water_cells(output, plain, LAKE)
@@ -298,7 +287,7 @@ def test_water_from_a_memory_layer_in_another_crs_as_no_data(provider, volcano, 
     assert pixels(output)[~lake & (pixels(plain) > 0)].min() > 0
 
 
-def test_water_from_a_memory_layer_as_one_even_tone(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_water_from_a_memory_layer_as_one_even_tone(provider, volcano, plain, tmp_path):
     output = str(tmp_path / "water.tif")
     run({"INPUT": volcano, "WATER": memory_water(LAKE), "OUTPUT": output})
     lake = interior(cells_inside(LAKE, 4326, output))
@@ -308,7 +297,7 @@ def test_water_from_a_memory_layer_as_one_even_tone(provider, volcano, plain, tm
     assert (shading == 0).sum() == (before == 0).sum()
 
 
-def test_water_keeps_only_the_selected_lakes_when_asked(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_water_keeps_only_the_selected_lakes_when_asked(provider, volcano, plain, tmp_path):
     layer = memory_water(LAKE, POND)
     QgsProject.instance().addMapLayer(layer)
     try:
@@ -326,7 +315,7 @@ def test_water_keeps_only_the_selected_lakes_when_asked(provider, volcano, plain
     assert (lake ^ emptied).sum() < 0.05 * lake.sum()
 
 
-def test_water_from_a_named_layer_of_a_geopackage_in_another_crs(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_water_from_a_named_layer_of_a_geopackage_in_another_crs(provider, volcano, plain, tmp_path):
     """The second layer of a GeoPackage in Web Mercator: its lake, not the first layer's pond."""
     gpkg = write_water(tmp_path / "water.gpkg", {"ponds": POND, "lakes": LAKE}, 3857)
     output = str(tmp_path / "water.tif")
@@ -338,18 +327,18 @@ def test_water_from_a_named_layer_of_a_geopackage_in_another_crs(provider, volca
 # --- map scale and device -------------------------------------------------------------------------------
 
 
-def test_map_scale_without_a_model_picks_the_25_m_network(provider, volcano, tmp_path):  # noqa: F811
-    feedback, output = Log(), str(tmp_path / "scale.tif")
-    run({"INPUT": volcano, "MAP_SCALE": 250000, "OUTPUT": output}, feedback)
+def test_map_scale_without_a_model_picks_the_25_m_network(provider, volcano, tmp_path):
+    log, output = Recorder(), str(tmp_path / "scale.tif")
+    run({"INPUT": volcano, "MAP_SCALE": 250000, "OUTPUT": output}, log.feedback())
     assert metadata(output)["NEURAL_HILLSHADE_MODEL"] == "neural_swisstopo_smr100_25m"
     # 0.1 mm at 1:250,000 is 25 m, finer than the DEM's 30 m cells: it keeps its own, and says why
     assert metadata(output)["NEURAL_HILLSHADE_CELL_SIZE_M"] == "30"
-    assert any("MAP_SCALE 1:250,000" in line and "30 m" in line for line in feedback.lines), feedback.lines
+    assert any("MAP_SCALE 1:250,000" in line and "30 m" in line for line in log.lines), log.lines
     assert "MODEL left out: for MAP_SCALE 1:250,000, the shipped network trained on the cells nearest that scale, " \
-           "neural_swisstopo_smr100_25m." in feedback.lines
+           "neural_swisstopo_smr100_25m." in log.lines
 
 
-def test_map_scale_sets_the_cells_as_cell_size_would(provider, volcano, tmp_path):  # noqa: F811
+def test_map_scale_sets_the_cells_as_cell_size_would(provider, volcano, tmp_path):
     """1:500,000 asks for 50 m cells: the same shading as CELL_SIZE 50 with the 25 m network."""
     by_scale, by_cells = str(tmp_path / "scale.tif"), str(tmp_path / "cells.tif")
     run({"INPUT": volcano, "MAP_SCALE": 500000, "MODEL": NULL, "OUTPUT": by_scale})
@@ -365,20 +354,20 @@ def test_map_scale_sets_the_cells_as_cell_size_would(provider, volcano, tmp_path
     ({"MODEL": NULL, "MAP_SCALE": 50000}, "neural_swisstopo_smr100"),   # 5 m cells: the 10 m network fits
     ({"MODEL": NULL}, "neural_swisstopo_smr100_25m"),   # NULL, as left out: the scale chooses
 ])
-def test_a_given_model_wins_over_the_map_scale(provider, volcano, tmp_path, given, expected):  # noqa: F811
+def test_a_given_model_wins_over_the_map_scale(provider, volcano, tmp_path, given, expected):
     output = str(tmp_path / "out.tif")
     run({"INPUT": volcano, "MAP_SCALE": 250000, **given, "OUTPUT": output})
     assert metadata(output)["NEURAL_HILLSHADE_MODEL_FILE"] == expected + ".onnx"
 
 
 @pytest.mark.parametrize("model, hinted", [("neural_swisstopo_smr100", True), ("neural_swisstopo_smr100_25m", False)])
-def test_a_model_that_does_not_fit_the_map_scale_is_named_in_the_log(provider, volcano, tmp_path, model,  # noqa: F811
+def test_a_model_that_does_not_fit_the_map_scale_is_named_in_the_log(provider, volcano, tmp_path, model,
                                                                      hinted):
     """The dialog always hands over a MODEL: the log says when another shipped network fits the scale."""
-    feedback = Log()
-    run({"INPUT": volcano, "MAP_SCALE": 250000, "MODEL": model, "OUTPUT": str(tmp_path / "out.tif")}, feedback)
+    log = Recorder()
+    run({"INPUT": volcano, "MAP_SCALE": 250000, "MODEL": model, "OUTPUT": str(tmp_path / "out.tif")}, log.feedback())
     hint = "the shipped network neural_swisstopo_smr100_25m, trained on the cells nearest that scale, fits better"
-    assert any(hint in line for line in feedback.lines) == hinted, feedback.lines
+    assert any(hint in line for line in log.lines) == hinted, log.lines
 
 
 def _has_gpu():
@@ -387,12 +376,12 @@ def _has_gpu():
     return bool(set(GPU_PROVIDERS) & set(onnxruntime.get_available_providers()))
 
 
-def test_device_gpu_without_one_says_what_to_install_and_cpu_runs(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_device_gpu_without_one_says_what_to_install_and_cpu_runs(provider, volcano, plain, tmp_path):
     cpu, gpu = str(tmp_path / "cpu.tif"), str(tmp_path / "gpu.tif")
-    feedback = Log()
-    run({"INPUT": volcano, "DEVICE": "cpu", "OUTPUT": cpu}, feedback)
+    log = Recorder()
+    run({"INPUT": volcano, "DEVICE": "cpu", "OUTPUT": cpu}, log.feedback())
     assert np.array_equal(pixels(cpu), pixels(plain))
-    assert any("CPU" in line and "onnxruntime" in line for line in feedback.lines), feedback.lines
+    assert any("CPU" in line and "onnxruntime" in line for line in log.lines), log.lines
     if _has_gpu():
         run({"INPUT": volcano, "DEVICE": "gpu", "OUTPUT": gpu})
         assert np.abs(pixels(gpu).astype(int) - pixels(plain)).max() <= 2
@@ -413,7 +402,7 @@ def _every_control(volcano, gpkg, output):
 
 
 @pytest.fixture(scope="module")
-def every_control(provider, volcano, tmp_path_factory):  # noqa: F811
+def every_control(provider, volcano, tmp_path_factory):
     """One run with every control set, from processing.run: (its parameters, the shading)."""
     folder = tmp_path_factory.mktemp("every")
     parameters = _every_control(volcano, write_water(folder / "water.gpkg", {"ponds": POND, "lakes": LAKE}, 3857),
@@ -432,7 +421,7 @@ def test_every_control_at_once(every_control, plain):
     assert lake.sum() > 5000 and (shading[interior(lake)] == 0).all() and shading[~lake].std() > 5
 
 
-def test_batch_rows_with_controls_on_a_projected_and_a_geographic_dem(provider, tmp_path):  # noqa: F811
+def test_batch_rows_with_controls_on_a_projected_and_a_geographic_dem(provider, tmp_path):
     """Two rows as Batch Processing runs them; the geographic DEM's preview drawn in a projected CRS
     (UTM 32N) comes out on the whole run's cells with its pixels."""
     lowland = dem("kattegat_coast_lowland_3arcsec")
@@ -457,7 +446,7 @@ def _input(name):
     return [QgsProcessingModelChildParameterSource.fromModelParameter(name)]
 
 
-def test_graphical_model_with_the_controls_saved_and_loaded(provider, volcano, every_control, tmp_path):  # noqa: F811
+def test_graphical_model_with_the_controls_saved_and_loaded(provider, volcano, every_control, tmp_path):
     """A model made in the Graphical Modeler: the lakes and the preview area as its inputs, the tone
     controls fixed in the shading step (no MODEL set: the map scale picks it), saved and opened again."""
     parameters, expected = every_control
@@ -520,7 +509,7 @@ SHOWN = {"AZIMUTH": 315, "AERIAL_PERSPECTIVE": 0, "CONTRAST": 1, "BRIGHTNESS": 0
 CHOSEN_FOR_YOU = ("K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "MAP_SCALE")
 
 
-def test_fields_with_a_neutral_value_show_it_and_shade_as_left_out(provider, volcano, plain, tmp_path):  # noqa: F811
+def test_fields_with_a_neutral_value_show_it_and_shade_as_left_out(provider, volcano, plain, tmp_path):
     """The dialog shows the value a control stands at (QGIS's GUI default); a run at it writes the same
     bytes as a run with it left out. Fields that the run chooses from the DEM show none."""
     algorithm = QgsApplication.processingRegistry().algorithmById("neuralhillshade:shade")

@@ -1,19 +1,21 @@
 """WATER in the core, on real DEMs with the shipped network: the Interlaken lakes and the Kattegat sea
 from polygons of the DEMs' own flats (scripts/water_polygons.py), against the README's figures."""
 import os
-import re
 
 import numpy as np
 import pytest
 from osgeo import gdal, ogr, osr
 from scipy import ndimage
 
-from rasters import dem, read
-from recorder import Recorder
+from rasters import INTERLAKEN, dem, read
+from recorder import Recorder, water_levels
 from relief_shading_plugin.core import Cancelled, ShadeOptions, ShadingError, shade_dem
+from relief_shading_plugin.core.model import load_model
 from scripts.water_polygons import KATTEGAT_SEA, water_polygons
-from test_controls import (BLACK, BORDER, INTERLAKEN, INTERLAKEN_WATER, NETWORK, WHITE, lakes,  # noqa: F401 (fixture)
-                           shaded, shaded_nodata)
+from shading import BLACK, NETWORK, WHITE, shade_dem_and_read
+
+BORDER = load_model(NETWORK).info.tiles.border
+INTERLAKEN_WATER = 198   # the README: "the water's tone has std 0 (one grey level, 198)"
 
 
 @pytest.mark.parametrize("case", ["lakes", "sea"])
@@ -24,20 +26,15 @@ def test_water_is_one_even_tone_and_far_shading_is_unchanged(lakes, tmp_path, ca
         source = dem("kattegat_coast_lowland_3arcsec")
         polygons = water_polygons(source, str(tmp_path / "sea.gpkg"), **KATTEGAT_SEA)
     log = Recorder()
-    plain, water = shaded(tmp_path, source, "plain"), shaded(tmp_path, source, "water", log, water=polygons)
-    nodata = shaded(tmp_path, source, "nodata", water=polygons, water_nodata=True)
+    plain = shade_dem_and_read(source, NETWORK, tmp_path, "plain").levels
+    water = shade_dem_and_read(source, NETWORK, tmp_path, "water", log, water=polygons).levels
+    nodata = shade_dem_and_read(source, NETWORK, tmp_path, "nodata", water=polygons, water_nodata=True).levels
     inside = nodata == 0
     assert inside.sum() > 10000 and np.std(water[inside]) <= 1.0
     far = ndimage.distance_transform_edt(~inside) > BORDER
     difference = np.abs(plain - water)[far]
     assert difference.max() <= 1 and (difference == 0).mean() > 0.97, "only rounding differs beyond a tile border"
     assert any(message.startswith("Water: ") and "shore level" in message for message in log.infos)
-
-
-def water_levels(log):
-    """The bodies' levels from the log's line: "Water: ... flattened to their shore level (555.98, ... m)"."""
-    line = next(message for message in log.infos if message.startswith("Water: "))
-    return [float(level) for level in re.search(r"shore level \(([^)]*) m\)", line).group(1).split(", ")]
 
 
 def lake_outline(lakes, tmp_path, index, grow_m=0.0):
@@ -59,10 +56,11 @@ def test_water_takes_flat_lands_grey_at_its_level(lakes, tmp_path):
     """The README: water is one even tone, flat land's grey at its level: 198 on the Interlaken lakes, within
     2 grey levels of what the network gives the lakes' own nearly flat surface in the DEM without WATER
     (196); through BRIGHTNESS's curve like every tone."""
-    lake = read(shaded_nodata(tmp_path, lakes))[0] == 0
-    plain, water = shaded(tmp_path, INTERLAKEN, "plain"), shaded(tmp_path, INTERLAKEN, "water", water=lakes)
+    lake = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "lakes_nodata", water=lakes, water_nodata=True).levels == 0
+    plain = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "plain").levels
+    water = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "water", water=lakes).levels
     assert np.all(water[lake] == INTERLAKEN_WATER) and abs(np.median(plain[lake]) - INTERLAKEN_WATER) <= 2
-    light = shaded(tmp_path, INTERLAKEN, "light", water=lakes, brightness=0.4)
+    light = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "light", water=lakes, brightness=0.4).levels
     curve = BLACK + (WHITE - BLACK) * ((INTERLAKEN_WATER - BLACK) / (WHITE - BLACK)) ** (2.0 ** -0.4)
     assert np.all(light[lake] == round(curve))
 
@@ -100,7 +98,7 @@ def test_water_in_another_crs_lies_where_it_should(lakes, tmp_path):
     gdal.VectorTranslate(geographic, lakes, dstSRS="EPSG:4326", format="GPKG")
     assert osr.SpatialReference(ogr.Open(geographic).GetLayer(0).GetSpatialRef().ExportToWkt()).GetAuthorityCode(
         None) == "4326"
-    here = read(shaded_nodata(tmp_path, lakes))[0] == 0
+    here = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "lakes_nodata", water=lakes, water_nodata=True).levels == 0
     path = str(tmp_path / "there.tif")
     shade_dem(INTERLAKEN, path, NETWORK, ShadeOptions(water=geographic, water_nodata=True))
     there = read(path)[0] == 0
@@ -120,7 +118,8 @@ def test_water_that_is_not_polygons_or_misses_the_dem_is_said(lakes, tmp_path):
                          SQLStatement="SELECT ST_Translate(geom, 100000, 0, 0) AS geom FROM water",
                          SQLDialect="SQLITE")
     log = Recorder()
-    assert np.array_equal(shaded(tmp_path, INTERLAKEN, "far", log, water=far), shaded(tmp_path, INTERLAKEN, "plain"))
+    assert np.array_equal(shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "far", log, water=far).levels,
+                          shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "plain").levels)
     assert any("No polygon of WATER" in message for message in log.warnings)
 
 
@@ -134,8 +133,9 @@ def test_a_sea_of_nodata_inside_water_polygons_comes_out_as_water(tmp_path):
     copy = gdal.Open(holes, gdal.GA_Update)
     copy.GetRasterBand(1).WriteArray(np.where(z <= 0, -32768, z))
     copy = None
-    plain, water = shaded(tmp_path, holes, "plain"), shaded(tmp_path, holes, "water", water=sea)
-    inside = shaded(tmp_path, source, "nodata", water=sea, water_nodata=True) == 0
+    plain = shade_dem_and_read(holes, NETWORK, tmp_path, "plain").levels
+    water = shade_dem_and_read(holes, NETWORK, tmp_path, "water", water=sea).levels
+    inside = shade_dem_and_read(source, NETWORK, tmp_path, "nodata", water=sea, water_nodata=True).levels == 0
     assert (plain[inside] == 0).mean() > 0.9, "the sea is nodata without WATER"
     assert np.all(water[inside] > 0) and np.std(water[inside]) <= 1.0
 
@@ -181,8 +181,8 @@ def test_a_lake_drawn_in_two_pieces_is_one_body(lakes, tmp_path):
         written.CreateFeature(feature)
     out = None
     log = Recorder()
-    split = shaded(tmp_path, INTERLAKEN, "split", log, water=pieces)
-    assert np.array_equal(split, shaded(tmp_path, INTERLAKEN, "whole", water=lakes))
+    split = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "split", log, water=pieces).levels
+    assert np.array_equal(split, shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "whole", water=lakes).levels)
     assert any(message.startswith(f"Water: {len(shapes)} bodies") for message in log.infos)
 
 
@@ -191,7 +191,7 @@ def test_water_leaves_gdal_without_a_warning(lakes, tmp_path):
     warnings = []
     gdal.PushErrorHandler(lambda level, number, message: warnings.append(message) if level == gdal.CE_Warning else None)
     try:
-        shaded(tmp_path, INTERLAKEN, "water", water=lakes)
+        shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "water", water=lakes)
     finally:
         gdal.PopErrorHandler()
     assert warnings == []

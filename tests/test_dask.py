@@ -8,9 +8,7 @@ import itertools
 import os
 import re
 import signal
-import socket
 import subprocess
-import sys
 import threading
 import time
 
@@ -18,70 +16,12 @@ import numpy as np
 import pytest
 from osgeo import gdal
 
+from command_line import COMMAND, assert_same_shading, cli
+from dask_cluster import Cluster
 from relief_shading_plugin.core import Report, ShadeOptions, lattice_blocks, plan_run, shade_dem
-from test_cli import COMMAND, LAMBERT, assert_same_shading, cli
+from shading import LAMBERT
 
-DASK = os.path.join(os.path.dirname(sys.executable), "dask")
 NETWORK = "models/neural_swisstopo_smr100.onnx"
-
-
-def free_port():
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-class Cluster:
-    """A scheduler and `workers` worker processes of one thread each, in `folder`."""
-
-    def __init__(self, folder, workers, nanny=True):
-        self.address = f"tcp://127.0.0.1:{free_port()}"
-        common = {"cwd": folder, "stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
-        self.processes = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port",
-                                            self.address.rsplit(":", 1)[1], "--no-dashboard"], **common)]
-        self.processes += [subprocess.Popen([DASK, "worker", self.address, "--nthreads", "1", "--nworkers", "1",
-                                             "--no-dashboard", "--host", "127.0.0.1",
-                                             "--nanny" if nanny else "--no-nanny"], **common)
-                           for _ in range(workers)]
-        with self.client() as client:
-            client.wait_for_workers(workers, timeout=120)
-
-    def client(self):
-        from dask.distributed import Client
-        return Client(self.address, timeout="60s")
-
-    def stop(self):
-        for process in self.processes[::-1]:
-            process.terminate()
-        for process in self.processes:
-            try:
-                process.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                process.kill()
-
-
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    cluster = Cluster(tmp_path_factory.mktemp("cluster"), workers=2)
-    yield cluster
-    cluster.stop()
-
-
-@pytest.fixture(scope="module")
-def terrain(san_gabriel, tmp_path_factory):
-    """The San Gabriel Mountains resampled to 2000 x 1075 cells of 18 m, with holes: a lake, a strip and
-    a missing corner larger than the reach of the fill."""
-    path = str(tmp_path_factory.mktemp("dem") / "terrain.tif")
-    gdal.Warp(path, san_gabriel, width=2000, height=1075, resampleAlg="cubic", outputType=gdal.GDT_Float32,
-              dstNodata=-9999, creationOptions=["TILED=YES"])
-    dataset = gdal.Open(path, gdal.GA_Update)
-    z = dataset.ReadAsArray()
-    z[300:380, 500:900] = -9999
-    z[:, 1200:1215] = -9999
-    z[700:, 1400:] = -9999
-    dataset.GetRasterBand(1).WriteArray(z)
-    dataset = None
-    return path
 
 
 def core(dem, folder, model=LAMBERT, **options):

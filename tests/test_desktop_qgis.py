@@ -11,7 +11,7 @@ import pytest
 from osgeo import gdal
 
 from gui.run_desktop_qgis import ZIP, run_desktop_qgis
-from test_dependencies import pip_reaches_the_registry
+from system_python import pip_reaches_the_registry
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(shutil.which("xvfb-run") is None,

@@ -11,13 +11,12 @@ import tempfile
 import pytest
 from qgis.core import QgsProcessingException
 
+from command_line import cli, cli_meanwhile
+from lake_valley import LAKE, box, polygons, valley
+from processing_run import run
 from rasters import crop_dem, dem
 from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, shade_dem, space
-from test_cli import cli, cli_meanwhile
-from test_processing import provider, run  # noqa: F401 (the registered provider, processing.run)
-from test_water import LAKE, box, polygons, terrain
-
-LAMBERT = "models/analytic_lambert.onnx"
+from shading import LAMBERT
 NOT_ENOUGH = r"Not enough space in {folder}: the shading of 160 x 120 cells needs up to 0\.0 MB there"
 FILL = "with contextlib.suppress(OSError), open({path!r}, 'wb') as other: other.write(bytes(shutil.disk_usage({disk!r}).free))"
 
@@ -80,7 +79,7 @@ def test_a_disk_that_fills_during_the_run_gets_the_same_line(small_dem, tmp_path
         assert os.listdir(disk) == ["other program"]
 
 
-def test_qgis_says_it_in_one_line(provider, small_dem, tmp_path):  # noqa: F811
+def test_qgis_says_it_in_one_line(provider, small_dem, tmp_path):
     with tiny_disk(tmp_path / "disk", "16k") as disk:
         with pytest.raises(QgsProcessingException) as refused:
             run({"INPUT": small_dem, "MODEL_FILE": LAMBERT, "OUTPUT": str(disk / "shading.tif")})
@@ -99,7 +98,7 @@ def test_the_command_line_says_it_in_one_line(small_dem, tmp_path):
 def test_the_files_of_a_run_are_checked_together_before_the_work(tmp_path, monkeypatch):
     """The shading (14,400 bytes), the DEM's copy with its holes filled (one tile of 256 x 256 cells of 32
     bits: 262,144) and the water mask (57,600), with the temporary folder on the output's disk."""
-    source, _ = terrain(tmp_path, holes=(slice(0, 5), slice(0, 5)))
+    source, _ = valley(tmp_path, holes=(slice(0, 5), slice(0, 5)))
     lake = polygons(tmp_path, [box(LAKE[0].start, LAKE[0].stop, LAKE[1].start, LAKE[1].stop)])
     folder = tmp_path / "out"
     folder.mkdir()

@@ -5,21 +5,9 @@ import numpy as np
 import pytest
 from osgeo import gdal
 
-from rasters import dem, read
-from recorder import Recorder
-from relief_shading_plugin.core import ShadeOptions, shade_dem
+from rasters import bounds, dem
 from relief_shading_plugin.core.grid import ground_cells
-
-
-def shade(source, tmp_path, **options):
-    report, path = Recorder(), str(tmp_path / "out.tif")
-    result = shade_dem(source, path, "models/analytic_lambert.onnx", ShadeOptions(**options), report)
-    return read(path), result, report
-
-
-def bounds(dataset):
-    x0, dx, _, y0, _, dy = dataset.GetGeoTransform()
-    return np.array([x0, y0 + dy * dataset.RasterYSize, x0 + dx * dataset.RasterXSize, y0])
+from shading import LAMBERT, shade_dem_and_read
 
 
 def test_geographic_cells_are_measured_on_the_ellipsoid():
@@ -31,7 +19,7 @@ def test_geographic_cells_are_measured_on_the_ellipsoid():
 
 def test_geographic_dem_is_shaded_on_square_ground_cells_in_its_own_crs_and_extent(tmp_path):
     source = gdal.Open(dem("kattegat_coast_lowland_3arcsec"))
-    (shading, out), result, _ = shade(dem("kattegat_coast_lowland_3arcsec"), tmp_path)
+    shading, out, result, _ = shade_dem_and_read(dem("kattegat_coast_lowland_3arcsec"), LAMBERT, tmp_path)
     assert out.GetSpatialRef().IsSame(source.GetSpatialRef())
     np.testing.assert_allclose(bounds(out), bounds(source), atol=1e-9)
     x0, dx, _, y0, _, dy = out.GetGeoTransform()
@@ -41,7 +29,7 @@ def test_geographic_dem_is_shaded_on_square_ground_cells_in_its_own_crs_and_exte
 
 
 def test_cell_size_resamples_and_generalises(san_gabriel, tmp_path):
-    (shading, out), result, report = shade(san_gabriel, tmp_path, cell_size=90)
+    shading, out, result, report = shade_dem_and_read(san_gabriel, LAMBERT, tmp_path, cell_size=90)
     source = gdal.Open(san_gabriel)
     assert (out.RasterXSize, out.RasterYSize) == (399, 214)
     np.testing.assert_allclose(bounds(out), bounds(source))
@@ -50,19 +38,19 @@ def test_cell_size_resamples_and_generalises(san_gabriel, tmp_path):
 
 
 def test_no_crs_is_shaded_with_a_warning(tmp_path):
-    (shading, out), _, report = shade(dem("maunga_whau_tiny_nocrs_10m"), tmp_path)
+    shading, out, _, report = shade_dem_and_read(dem("maunga_whau_tiny_nocrs_10m"), LAMBERT, tmp_path)
     assert (out.RasterXSize, out.RasterYSize) == (87, 61) and shading.min() >= 1
     assert any("no coordinate reference system" in w and "cannot be checked" in w for w in report.warnings)
 
 
 def test_far_from_the_training_cell_size_warns(san_gabriel, tmp_path):
-    _, _, report = shade(san_gabriel, tmp_path, cell_size=400)
+    report = shade_dem_and_read(san_gabriel, LAMBERT, tmp_path, cell_size=400).report
     assert any("more than 10 times coarser" in w for w in report.warnings)
 
 
 def test_nodata_is_filled_for_shading_and_restored(tmp_path):
     volcano = dem("mount_st_helens_volcano_30m")
-    (shading, out), _, report = shade(volcano, tmp_path)
+    shading, out, _, report = shade_dem_and_read(volcano, LAMBERT, tmp_path)
     source = gdal.Open(volcano)   # kept: GDAL 3.6 bands do not keep their dataset alive
     valid = source.GetRasterBand(1).GetMaskBand().ReadAsArray() > 0
     assert out.GetRasterBand(1).GetNoDataValue() == 0
@@ -74,7 +62,7 @@ def test_nodata_is_filled_for_shading_and_restored(tmp_path):
 
 
 def test_output_is_a_tiled_compressed_8_bit_geotiff_with_attribution(san_gabriel, tmp_path):
-    (shading, out), _, _ = shade(san_gabriel, tmp_path)
+    shading, out, _, _ = shade_dem_and_read(san_gabriel, LAMBERT, tmp_path)
     band = out.GetRasterBand(1)
     assert band.DataType == gdal.GDT_Byte and band.GetBlockSize()[0] < out.RasterXSize
     assert out.GetMetadata("IMAGE_STRUCTURE")["COMPRESSION"] == "DEFLATE"
@@ -89,12 +77,11 @@ def test_adjacent_dems_match_when_they_share_z_min_and_z_max(san_gabriel, tmp_pa
     """The whole DEM's range on its eastern half gives the tones of the whole; the half's own range does not."""
     from rasters import crop_dem
     east = crop_dem(san_gabriel, tmp_path / "east.tif", 597, 0, 600, 643)
-    whole = shade(san_gabriel, tmp_path)[0][0].astype(int)
+    whole = shade_dem_and_read(san_gabriel, LAMBERT, tmp_path).levels.astype(int)
 
     def east_half(**options):
-        path = str(tmp_path / "half.tif")
-        shade_dem(east, path, "models/analytic_lambert.onnx", ShadeOptions(**options))
-        return read(path)[0][:, 1:-1].astype(int)   # the cut edges see mirrored context
+        half = shade_dem_and_read(east, LAMBERT, tmp_path, "half", **options).levels
+        return half[:, 1:-1].astype(int)   # the cut edges see mirrored context
 
     shared = east_half(z_min=315.0, z_max=2295.0)
     assert np.abs(shared - whole[:, 598:-1]).max() <= 1

@@ -12,30 +12,14 @@ from qgis.core import (QgsApplication, QgsProcessingContext, QgsProcessingExcept
                        QgsProcessingModelAlgorithm, QgsProject, QgsRasterLayer)
 from qgis.PyQt.QtGui import QPainter
 
+from processing_run import model_output, run
 from rasters import crop_dem, dem, read, write_dem
+from recorder import Recorder
 from relief_shading_plugin.core import PARAMETERS, ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import shipped_models
-from relief_shading_plugin.provider import NeuralHillshadeProvider
 from relief_shading_plugin.shade_algorithm import ShadeAlgorithm
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-
-
-@pytest.fixture(scope="module")
-def provider(qgis_processing):
-    registry = QgsApplication.processingRegistry()
-    provider = NeuralHillshadeProvider()   # referenced here, or Python would collect it
-    registry.addProvider(provider)
-    yield provider
-    if registry.providerById(NeuralHillshadeProvider.ID):
-        registry.removeProvider(NeuralHillshadeProvider.ID)
-
-
-def run(parameters, feedback=None):
-    import processing
-    return processing.run("neuralhillshade:shade", parameters, feedback=feedback or QgsProcessingFeedback())
-
-
 NAMES = ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "MAP_SCALE",
          "AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL", "WATER", "WATER_NODATA", "EXTENT", "BLEND",
          "TILE_SIZE", "PRECISION", "DEVICE", "OUTPUT"]
@@ -95,14 +79,6 @@ def test_batch_of_two_dems(provider, tmp_path):
         shade_dem(source, alone, shipped_models()["neural_swisstopo_smr100"], ShadeOptions(k_max=0.5))
         assert np.array_equal(read(output)[0], read(alone)[0])
         assert gdal.Open(str(output)).GetSpatialRef().IsSame(gdal.Open(source).GetSpatialRef())
-
-
-def model_output(model, name):
-    """The name under which a graphical model takes and returns its output `name`: QGIS 3.22 prefixes
-    the id of the step that makes it ("shade:shading"), QGIS 3.40 and later do not ("shading")."""
-    names = [output.name() for output in model.outputDefinitions() if output.name().split(":")[-1] == name]
-    assert len(names) == 1, f"{name} among the model's outputs {[o.name() for o in model.outputDefinitions()]}"
-    return names[0]
 
 
 def test_graphical_model_chains_the_algorithm(provider, san_gabriel, tmp_path):
@@ -174,15 +150,9 @@ def test_output_set_to_the_input_dem_is_refused(provider, san_gabriel, tmp_path)
 
 
 def test_log_names_model_ranges_cells_and_time(provider, san_gabriel, tmp_path):
-    class Log(QgsProcessingFeedback):
-        lines = []
-
-        def pushInfo(self, info):  # noqa: N802
-            self.lines.append(info)
-
-    feedback = Log()
-    run({"INPUT": san_gabriel, "OUTPUT": str(tmp_path / "out.tif")}, feedback)
-    log = "\n".join(feedback.lines)
+    recorder = Recorder()
+    run({"INPUT": san_gabriel, "OUTPUT": str(tmp_path / "out.tif")}, recorder.feedback())
+    log = "\n".join(recorder.infos)
     for expected in ("Model: neural_swisstopo_smr100", "trained for light from 315 degrees on 10 m cells",
                      "Elevations 315 to 2295", "cells of 30 m", "Shaded", " s;"):
         assert expected in log

@@ -7,20 +7,13 @@ import numpy as np
 import pytest
 
 from rasters import DEMS, read
-from recorder import Recorder
-from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.tiling import SAMPLING_MARGIN
+from shading import shade_dem_and_read
 
 NETWORK = shipped_models().get("neural_swisstopo_smr100")
 DEM_FILES = sorted(glob.glob(os.path.join(DEMS, "*.tif")))
 pytestmark = pytest.mark.skipif(NETWORK is None or not DEM_FILES, reason="needs the trained model and shared data")
-
-
-def shade(dem, tmp_path, name, **options):
-    path = str(tmp_path / f"{name}.tif")
-    shade_dem(dem, path, NETWORK, ShadeOptions(**options))
-    return read(path)[0].astype(float)
 
 
 def seam_ratio(shading, tile_size, blend=20):
@@ -35,8 +28,8 @@ def seam_ratio(shading, tile_size, blend=20):
 
 @pytest.mark.parametrize("dem", DEM_FILES, ids=[os.path.basename(f)[:-4] for f in DEM_FILES])
 def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
-    paper = shade(dem, tmp_path, "paper", tile_size=256, precision="float")
-    large = shade(dem, tmp_path, "large", precision="float")
+    paper = shade_dem_and_read(dem, NETWORK, tmp_path, "paper", tile_size=256, precision="float").levels
+    large = shade_dem_and_read(dem, NETWORK, tmp_path, "large", precision="float").levels
     valid = paper > 0
     # grey levels; the shipped network (2026-12-16, replicate padding), measured: 0.0 (Maunga Whau, one tile)
     # - 2.01 (St Helens; San Gabriel 1.68: steep mountains, whose broad forms see more context in a large tile
@@ -48,7 +41,7 @@ def test_large_tiles_agree_with_the_paper_tiling(dem, tmp_path):
 
 def test_network_lights_from_the_azimuth(tmp_path):
     dem = os.path.join(DEMS, "san_gabriel_mountains_30m.tif")
-    neural = shade(dem, tmp_path, "neural", azimuth=135).ravel()
+    neural = shade_dem_and_read(dem, NETWORK, tmp_path, "neural", azimuth=135).levels.ravel()
     correlation = {}
     for azimuth in (135, 315):
         subprocess.run(["gdaldem", "hillshade", "-q", "-compute_edges", "-az", str(azimuth), dem,
@@ -63,7 +56,5 @@ def test_the_25_m_network_is_a_second_model_for_smaller_scales(tmp_path):
     model = shipped_models().get("neural_swisstopo_smr100_25m")
     assert model is not None and load_model(model).info.cell_size_m == 25
     dem = os.path.join(DEMS, "mount_st_helens_volcano_30m.tif")
-    log = Recorder()
-    shade_dem(dem, str(tmp_path / "out.tif"), model, report=log)
-    shading = read(tmp_path / "out.tif")[0]
+    shading, _, _, log = shade_dem_and_read(dem, model, tmp_path)
     assert shading.max() > shading.min() + 100 and any("on 25 m cells" in line for line in log.infos)

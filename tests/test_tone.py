@@ -7,8 +7,8 @@ import pytest
 
 from rasters import read, write_dem
 from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
+from shading import BLACK, WHITE, shade_dem_and_read
 
-BLACK, WHITE = 1, 255   # shading 0 and 1 as grey levels (0 is nodata)
 LAMBERT_FLAT = math.sin(math.radians(45))   # Lambert's law on flat land, light 45 degrees high
 
 
@@ -19,12 +19,6 @@ def egg_crate(tmp_path, amplitude=1000.0, size=120, name="dem"):
     return write_dem(tmp_path / f"{name}.tif", z), z
 
 
-def shade(model, source, tmp_path, name="out", **options):
-    path = str(tmp_path / f"{name}.tif")
-    shade_dem(source, path, model, ShadeOptions(**options))
-    return read(path)[0].astype(float)
-
-
 def tones(levels):
     return (levels - BLACK) / (WHITE - BLACK)
 
@@ -32,8 +26,8 @@ def tones(levels):
 @pytest.mark.parametrize("contrast", [0.4, 1.7, 2.0])
 def test_contrast_multiplies_the_departure_from_flat_lands_grey(models, tmp_path, contrast):
     source, _ = egg_crate(tmp_path)
-    plain = shade(models["lambert"], source, tmp_path, "plain")
-    changed = shade(models["lambert"], source, tmp_path, contrast=contrast)
+    plain = shade_dem_and_read(source, models["lambert"], tmp_path, "plain").levels
+    changed = shade_dem_and_read(source, models["lambert"], tmp_path, contrast=contrast).levels
     expected = np.clip(LAMBERT_FLAT + (tones(plain) - LAMBERT_FLAT) * contrast, 0, 1) * (WHITE - BLACK) + BLACK
     assert np.abs(changed - expected).max() <= 0.5 * contrast + 0.51
     assert np.std(changed) != pytest.approx(np.std(plain), rel=0.1)
@@ -45,8 +39,9 @@ def test_aerial_perspective_scales_the_departure_by_height(models, tmp_path, amo
     DEM's elevation range or in Z_MIN - Z_MAX (clipped to it), with CONTRAST on top."""
     source, z = egg_crate(tmp_path)
     z_options = {"z_min": z_range[0], "z_max": z_range[1]} if z_range else {}
-    plain = shade(models["lambert"], source, tmp_path, "plain", **z_options)
-    changed = shade(models["lambert"], source, tmp_path, aerial_perspective=amount, contrast=contrast, **z_options)
+    plain = shade_dem_and_read(source, models["lambert"], tmp_path, "plain", **z_options).levels
+    changed = shade_dem_and_read(source, models["lambert"], tmp_path, aerial_perspective=amount, contrast=contrast,
+                                 **z_options).levels
     low, high = z_range or (z.min(), z.max())
     h = np.clip((z - low) / (high - low), 0, 1)
     gain = contrast * 2.0 ** (amount * (2 * h - 1))
@@ -59,15 +54,16 @@ def test_contrast_keeps_the_grey_of_flat_land_at_each_level_with_a_given_k_range
     which scale departures from that grey, leave it as it is (K 0.2 - 0.6, the flat grey of each level)."""
     source, _ = egg_crate(tmp_path)
     ranges = {"k_min": 0.2, "k_max": 0.6}
-    plain = shade(models["identity"], source, tmp_path, "plain", **ranges)
-    strong = shade(models["identity"], source, tmp_path, contrast=3.0, aerial_perspective=0.5, **ranges)
+    plain = shade_dem_and_read(source, models["identity"], tmp_path, "plain", **ranges).levels
+    strong = shade_dem_and_read(source, models["identity"], tmp_path, contrast=3.0, aerial_perspective=0.5,
+                                **ranges).levels
     assert plain.std() > 10 and np.abs(strong - plain).max() <= 1
 
 
 def test_brightness_after_a_contrast_that_passes_black_keeps_it_black(models, tmp_path):
     source, _ = egg_crate(tmp_path)
-    plain = shade(models["lambert"], source, tmp_path, "plain")
-    changed = shade(models["lambert"], source, tmp_path, contrast=4.0, brightness=0.5)
+    plain = shade_dem_and_read(source, models["lambert"], tmp_path, "plain").levels
+    changed = shade_dem_and_read(source, models["lambert"], tmp_path, contrast=4.0, brightness=0.5).levels
     stretched = np.clip(LAMBERT_FLAT + (tones(plain) - LAMBERT_FLAT) * 4.0, 0, 1)
     assert (stretched == 0).sum() > 1000 and np.all(changed[stretched == 0] == BLACK)
     expected = BLACK + (WHITE - BLACK) * stretched ** (2.0 ** -0.5)
@@ -78,7 +74,7 @@ def test_brightness_after_a_contrast_that_passes_black_keeps_it_black(models, tm
 def test_a_flat_dem_keeps_its_grey_under_every_control(models, tmp_path):
     flat = write_dem(tmp_path / "flat.tif", np.full((80, 80), 300.0))
     for options in ({}, {"aerial_perspective": 1.0, "contrast": 3.0}, {"flat_detail": 1.0}):
-        shading = shade(models["lambert"], flat, tmp_path, **options)
+        shading = shade_dem_and_read(flat, models["lambert"], tmp_path, **options).levels
         assert np.all(shading == round(LAMBERT_FLAT * (WHITE - BLACK) + BLACK)), options
 
 
@@ -88,7 +84,7 @@ def test_brightness_is_a_power_curve_that_keeps_black_and_white(models, tmp_path
     holds black, white and every tone between."""
     ramp = write_dem(tmp_path / "ramp.tif", np.tile(np.linspace(-500.0, 1500.0, 300), (40, 1)))
     z = read(ramp)[0].astype(float)
-    curved = shade(models["identity"], ramp, tmp_path, z_min=0, z_max=1000, brightness=brightness)
+    curved = shade_dem_and_read(ramp, models["identity"], tmp_path, z_min=0, z_max=1000, brightness=brightness).levels
     assert np.all(curved[z <= 0] == BLACK) and np.all(curved[z >= 1000] == WHITE)
     expected = BLACK + (WHITE - BLACK) * np.clip(z / 1000, 0, 1) ** (2.0 ** -brightness)
     assert np.abs(curved - expected).max() <= 0.51
@@ -112,8 +108,9 @@ def test_flat_detail_adds_analytic_detail_on_gentle_slopes_only(models, tmp_path
     # bumps of three heights side by side: gentle (under 1.5 degrees), mixed (up to 15), steep (up to 34)
     z = 500 + np.select([cols < 54, cols < 107], [6.0, 40.0], 200.0) * np.sin(cols / 5) * np.sin(rows / 5)
     source = write_dem(tmp_path / "dem.tif", z)
-    plain = shade(models["identity"], source, tmp_path, "plain", z_min=0, z_max=1000, azimuth=azimuth)
-    detail = shade(models["identity"], source, tmp_path, z_min=0, z_max=1000, azimuth=azimuth, flat_detail=0.6)
+    ranges = {"z_min": 0, "z_max": 1000}
+    plain = shade_dem_and_read(source, models["identity"], tmp_path, "plain", azimuth=azimuth, **ranges).levels
+    detail = shade_dem_and_read(source, models["identity"], tmp_path, azimuth=azimuth, flat_detail=0.6, **ranges).levels
     down_rows, east = np.gradient(z, 30.0)
     slope = np.degrees(np.arctan(np.hypot(down_rows, east)))
     inner = np.zeros(z.shape, bool)

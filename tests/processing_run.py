@@ -1,0 +1,15 @@
+"""The algorithm inside QGIS as processing.run runs it, and the names a graphical model gives its outputs."""
+from qgis.core import QgsProcessingFeedback
+
+
+def run(parameters, feedback=None):
+    import processing
+    return processing.run("neuralhillshade:shade", parameters, feedback=feedback or QgsProcessingFeedback())
+
+
+def model_output(model, name):
+    """The name under which a graphical model takes and returns its output `name`: QGIS 3.22 prefixes
+    the id of the step that makes it ("shade:shading"), QGIS 3.40 and later do not ("shading")."""
+    names = [output.name() for output in model.outputDefinitions() if output.name().split(":")[-1] == name]
+    assert len(names) == 1, f"{name} among the model's outputs {[o.name() for o in model.outputDefinitions()]}"
+    return names[0]
