@@ -22,6 +22,18 @@ settings.register_profile("shared_machine", deadline=None, suppress_health_check
 settings.load_profile("shared_machine")
 
 
+def pytest_collection_modifyitems(config, items):
+    """Without pytest-qgis (`-p no:pytest_qgis`, as `make mutants` runs the fast tests: QGIS does not
+    survive its fork), the tests that need QGIS, in this process or as qgis_process with the packaged
+    plugin, are skipped, not failed at setup."""
+    if config.pluginmanager.has_plugin("pytest_qgis"):
+        return
+    no_qgis = pytest.mark.skip(reason="QGIS is not loaded (-p no:pytest_qgis)")
+    for item in items:
+        if any(name.startswith("qgis_") or name == "installed" for name in item.fixturenames):
+            item.add_marker(no_qgis)
+
+
 # --- models and DEMs -------------------------------------------------------------------------------------
 
 
