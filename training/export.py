@@ -1,5 +1,6 @@
 """Checkpoint -> ONNX model of the plugin's contract: input "elevation" N x 1 x H x W, output
-"shading" = the central crop, clipped to [0, 1]; dynamic N, H, W; metadata as strings.
+"shading" = the central crop, clipped to [0, 1]; dynamic N, H, W; metadata as strings, at least the
+core's REQUIRED_METADATA (relief_shading_plugin/core/model.py holds the contract).
 
     python -m training.export CHECKPOINT OUTPUT.onnx [--raw]
 
@@ -14,6 +15,7 @@ import onnx
 import torch
 from osgeo import osr
 
+from relief_shading_plugin.core.model import REQUIRED_METADATA
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import Config
 from training.model import Shader, network
@@ -67,6 +69,8 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
         "z_range": f"{z_min:.3f} {z_max:.3f}", "z_min": f"{z_min:.3f}", "z_max": f"{z_max:.3f}",
         "weights": "exponential moving average" if weights == "ema_model" else "last step",
     }
+    missing = [key for key in REQUIRED_METADATA if key not in metadata]   # the contract is the core's
+    assert not missing, f"the export lacks the metadata the core requires: {missing}"
     onnx.helper.set_model_props(model, {k: str(v) for k, v in metadata.items()})
     onnx.checker.check_model(model)
     onnx.save(model, onnx_path)
