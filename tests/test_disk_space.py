@@ -18,6 +18,7 @@ from rasters import crop_dem, dem
 from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, shade_dem, space
 from shading import LAMBERT
 NOT_ENOUGH = r"Not enough space in {folder}: the shading of 160 x 120 cells needs up to 0\.0 MB there"
+LIBTIFF_FULL_DISK = "_tiffSeekProc: No space left on device."
 FILL = "with contextlib.suppress(OSError), open({path!r}, 'wb') as other: other.write(bytes(shutil.disk_usage({disk!r}).free))"
 
 
@@ -163,7 +164,8 @@ def test_the_command_line_says_it_when_its_cog_fills_the_disk(small_dem, tmp_pat
         done = cli_meanwhile("Writing the Cloud-Optimized GeoTIFF", FILL.format(path=str(disk / "other"), disk=str(disk)),
                              "--model-file", LAMBERT, small_dem, disk / "shading.tif")
         assert done.returncode == 2 and os.listdir(disk) == ["other"]
-        assert done.stderr.startswith(f"neural-hillshade: error: Not enough space in {disk}: the Cloud-Optimized "
-                                      "GeoTIFF with the files it is made of needs up to 0.0 MB there and 0.0 MB are "
-                                      "free."), done.stderr
-        assert done.stderr.count("\n") == 1
+        *before, last = done.stderr.splitlines()
+        assert last.startswith(f"neural-hillshade: error: Not enough space in {disk}: the Cloud-Optimized GeoTIFF "
+                               "with the files it is made of needs up to 0.0 MB there and 0.0 MB are free."), last
+        # Debian 13's libtiff prints its own line for each failed write, past any GDAL error handler
+        assert set(before) <= {LIBTIFF_FULL_DISK}, done.stderr
