@@ -45,7 +45,7 @@ package: setup
 	cp metadata.txt build/$(PLUGIN)/
 	cp models/*.onnx $(wildcard models/README.md) build/$(PLUGIN)/models/
 	find build/$(PLUGIN) -name __pycache__ -prune -exec rm -rf {} +
-	cd build && ../$(PYTHON) -m zipfile -c ../dist/$(PLUGIN).zip $(PLUGIN)
+	cd build && $(abspath $(PYTHON)) -m zipfile -c ../dist/$(PLUGIN).zip $(PLUGIN)
 	@echo "wrote dist/$(PLUGIN).zip"
 	$(PYTHON) scripts/plugins_xml.py dist/$(PLUGIN).zip $(if $(PLUGINS_URL),--base-url $(PLUGINS_URL))
 
