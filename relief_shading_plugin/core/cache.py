@@ -1,6 +1,7 @@
 """What a run can keep for the next one in the same process: the onnxruntime sessions, each DEM's
-scan (its elevation range), its pyramid of overviews and the water burnt on each grid. The live view
-keeps one for all its views, so that a view does only the work that its own cells need.
+scan (its elevation range), its pyramid of overviews, the water burnt on each grid and the blocks of
+each grid filled around its holes. The live view keeps one for all its views, so that a view does only
+the work that its own cells need.
 
 Entries are keyed by the file and its version (size and modification time): a DEM or a model
 rewritten on disk is read again.
@@ -9,6 +10,7 @@ It keeps files and plain values, never an open GDAL dataset: each run opens its 
 as it ends. QgsApplication.exitQgis() closes every dataset GDAL has open, and a Python handle still
 held on one then crashes the interpreter as it exits (a script or a test session that keeps a cache,
 as the live view does, past QGIS's exit)."""
+import collections
 import copy
 import hashlib
 import os
@@ -20,6 +22,7 @@ from osgeo import gdal
 
 PYRAMID_FACTOR = 2      # cells at least this many times the DEM's: resampled from the pyramid
 SMALLEST_LEVEL = 256    # cells a side of the pyramid's coarsest level
+FILLS_KEPT = 256 * 2 ** 20   # bytes of filled blocks kept, over all grids; the least recently used go first
 
 
 def _version(path):
@@ -38,13 +41,16 @@ def _name(key):
 class ShadingCache:
     """Kept between runs of one process (threads may share it). `folder`: where the pyramids of DEMs
     go, kept from one session to the next (the QGIS profile's cache); None: no pyramids, every view
-    resamples from the DEM's own cells."""
+    resamples from the DEM's own cells. The blocks filled around holes stay in memory, for as long as
+    the cache, at most FILLS_KEPT bytes of them."""
 
     def __init__(self, folder=None):
         self.folder = folder
         self._lock = threading.Lock()
         self._models, self._scans, self._pyramids, self._water = {}, {}, {}, {}
         self._scratch = None   # a folder of its own for the water, gone with the cache
+        # filled blocks, (source's key, block) -> (values, valid), the least recently used first
+        self._fills, self._fill_locks, self._fill_bytes = collections.OrderedDict(), {}, 0
 
     def _kept(self, store, key, make):
         with self._lock:
@@ -62,6 +68,28 @@ class ShadingCache:
         """The scan of band `band` of the DEM at `path`, by scan(path, band, height, width), once."""
         return self._kept(self._scans, (_version(path), band, height, width),
                           lambda: scan(path, band, height, width))
+
+    def fills(self, dem, source):
+        """The blocks of `source` (filling.source_identity: the DEM, or its VRT on a grid) filled around
+        the holes of the DEM `dem` (a DemFile), kept per version of the DEM's file (KeptFills)."""
+        key = (_version(dem.path), dem.band, source)
+        with self._lock:
+            return KeptFills(self, key, self._fill_locks.setdefault(key, threading.Lock()))
+
+    def _filled(self, key, blocks):
+        with self._lock:
+            found = {block: self._fills[key, block] for block in blocks if (key, block) in self._fills}
+            for block in found:
+                self._fills.move_to_end((key, block))
+        return found
+
+    def _keep_filled(self, key, filled):
+        with self._lock:
+            for block, arrays in filled.items():
+                self._fills[key, block] = arrays
+                self._fill_bytes += sum(array.nbytes for array in arrays)
+            while self._fill_bytes > FILLS_KEPT:
+                self._fill_bytes -= sum(array.nbytes for array in self._fills.popitem(last=False)[1])
 
     def water(self, dem, options, grid, burn):
         """The water of `options` (WATER, its layer, as nodata) on `grid` of the DEM at `dem`, burnt by
@@ -111,6 +139,21 @@ class ShadingCache:
             finally:
                 shutil.rmtree(building, ignore_errors=True)
         return os.path.join(folder, "dem.vrt")
+
+
+class KeptFills:
+    """The blocks of one source filled around its holes that a ShadingCache keeps, as arrays (values,
+    valid) by block: get() those kept of some blocks, keep() new ones. `lock`: held by the one run at a
+    time that fills blocks of this source, so that the next one takes them."""
+
+    def __init__(self, cache, key, lock):
+        self._cache, self._key, self.lock = cache, key, lock
+
+    def get(self, blocks):
+        return self._cache._filled(self._key, blocks)
+
+    def keep(self, filled):
+        self._cache._keep_filled(self._key, filled)
 
 
 def _overviews(dataset, levels):

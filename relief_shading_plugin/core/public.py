@@ -107,16 +107,17 @@ def _run_folder(workdir):
     return contextlib.nullcontext(workdir) if workdir else tempfile.TemporaryDirectory(prefix=".neural_hillshade_")
 
 
-def shade_area(plan, model, area, path, report=None, workdir=None):
+def shade_area(plan, model, area, path, report=None, workdir=None, cache=None):
     """Shade the cells of `area` (a Window of the plan's grid) into their own GeoTIFF at `path`, reading
     only the cells of the source its tiles need and filling holes there (in `workdir`, by default a
-    folder of its own). `model` is the plan's model file, loaded in this process. Returns (the file
-    written, the tiles shaded); a tile that several areas need is shaded by each."""
+    folder of its own; with `cache`, a ShadingCache, only near the holes and once for the runs after).
+    `model` is the plan's model file, loaded in this process. Returns (the file written, the tiles
+    shaded); a tile that several areas need is shaded by each."""
     with gdal_exceptions(), _run_folder(workdir) as folder:
         area_windows = plan.windows_of(area)
         region = plan.read_region({tile for _, _, needed in area_windows for tile in needed})
         elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.dem, plan.scanned,
-                                       region, folder, plan.water)
+                                       region, folder, plan.water, cache)
         return write_shading(plan, model, elevations, area_windows, path, area, report or Report())
 
 
@@ -135,7 +136,7 @@ def shade_dem(input_path, output_path, model_path, options=None, report=None, fo
         target = output_path if folder is None else os.path.join(folder, "shading.tif")
         files = RunFiles(os.path.dirname(os.path.abspath(target)), workdir, made_of_shading)
         plan = plan_shading(dataset, model, options, report, workdir, files, _scan_here, cache)
-        path, tile_count = shade_area(plan, model, plan.area, target, report, workdir)
+        path, tile_count = shade_area(plan, model, plan.area, target, report, workdir, cache)
     seconds = time.perf_counter() - started
     report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s" + (f"; wrote {path}." if folder is None else "."))
     return ShadeResult(path, plan.model_name, plan.azimuth, plan.k_range, plan.z_range, plan.cell_m, seconds)

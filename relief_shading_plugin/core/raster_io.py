@@ -9,10 +9,11 @@ from osgeo import gdal
 
 from .dem_checks import DemFile, reading
 from .errors import ShadingError
+from .filling import (FILLED, KEPT_CELLS, KeptFill, fill_holes, filled_bytes, filled_region, source_identity,
+                      values_and_valid)
 from .space import check_free_space, disk_space_checked
 
 CHUNK_ROWS = 512   # rows per read when scanning the whole raster
-FILL_DISTANCE = 256   # cells: at least the context a tile sees beyond its output
 
 
 @contextlib.contextmanager
@@ -66,14 +67,20 @@ class Elevations:
         return reading(self.dem, *self.dem.under(self.height, self.width, row, col, rows, cols))
 
     def _fill(self, dataset, band_index, workdir):
-        """Interpolate into holes, so that coastlines and gaps do not shade as cliffs."""
+        """The band with its holes filled, as read(): the whole raster's, filled in `workdir`."""
+        return _RegionBand(self._copy(dataset, band_index, workdir), 0, 0)
+
+    def _copy(self, dataset, band_index, workdir, filled=True):
+        """A copy of the band in `workdir` in 32-bit floats, its holes filled (unless not `filled`), so
+        that coastlines and gaps do not shade as cliffs."""
         path = os.path.join(workdir, "filled.tif")
         space = (workdir, filled_bytes(dataset.RasterYSize, dataset.RasterXSize), FILLED)
         check_free_space(*space)
         with disk_space_checked(*space):
             copy = gdal.Translate(path, dataset, bandList=[band_index], outputType=gdal.GDT_Float32,
                                   creationOptions=["TILED=YES", "BIGTIFF=IF_SAFER"])
-            gdal.FillNodata(copy.GetRasterBand(1), None, FILL_DISTANCE, 0)
+            if filled:
+                fill_holes(copy.GetRasterBand(1))
             copy.FlushCache()   # a full disk fails here, not at a later read
         self._keep.append(copy)
         return copy.GetRasterBand(1)
@@ -86,42 +93,19 @@ class Elevations:
                 with self._from_dem(row, col, rows, cols):
                     values = self.band.ReadAsArray(col, row, cols, rows).astype(np.float64)
             else:
-                values, valid = _values(self.filled, row, col, rows, cols)
+                values, valid = self.filled.read(row, col, rows, cols)
                 values[~valid] = self.z_min
         return values if self.water is None else self.water.flatten(values, row, col)
 
     def band_values(self, row, col, rows, cols):
         """The DEM's own elevations of a block, and which of them hold data."""
         with self._lock, self._from_dem(row, col, rows, cols):
-            return _values(self.band, row, col, rows, cols)
+            return values_and_valid(self.band, row, col, rows, cols)
 
     def valid(self, row, col, rows, cols):
         if not self.missing:
             return np.ones((rows, cols), bool)
         return self.band_values(row, col, rows, cols)[1]
-
-
-def _values(band, row, col, rows, cols):
-    """The elevations of a block of `band`, and which of them hold data (its mask, and finite)."""
-    values = band.ReadAsArray(col, row, cols, rows).astype(np.float64)
-    valid = band.GetMaskBand().ReadAsArray(col, row, cols, rows) > 0
-    return values, valid & np.isfinite(values)
-
-
-FILLED = "the DEM's copy with its holes filled"
-
-
-def filled_bytes(rows, cols):
-    """The most that the DEM's copy with its holes filled, of rows x cols cells, takes on disk: 32 bits
-    a cell, in whole tiles of GDAL's 256 cells a side."""
-    return 4 * (-(-rows // 256) * 256) * (-(-cols // 256) * 256)
-
-
-def filled_region(region, height, width):
-    """(top, left, bottom, right) of the cells that filling the holes around `region` (a Window of a
-    height x width grid) copies: GDAL's fill looks at most FILL_DISTANCE cells away."""
-    return (max(0, region.row - FILL_DISTANCE), max(0, region.col - FILL_DISTANCE),
-            min(height, region.row + region.height + FILL_DISTANCE), min(width, region.col + region.width + FILL_DISTANCE))
 
 
 class _RegionBand:
@@ -138,16 +122,22 @@ class _RegionBand:
     def GetMaskBand(self):  # noqa: N802
         return _RegionBand(self.band.GetMaskBand(), self.row, self.col)
 
+    def read(self, row, col, rows, cols):
+        """(values, valid) of a block, as Elevations reads its filled band."""
+        return values_and_valid(self, row, col, rows, cols)
+
 
 class PlannedElevations(Elevations):
     """Elevations as a process that shades one area sees them: lowest, highest and nodata cells from
     the plan's one scan of the whole raster (`scanned`), and holes filled only around `region` (a
     Window of the cells read; None: nothing is read, as in planning), in `workdir`. GDAL's fill looks
     at most FILL_DISTANCE cells away along rows and columns, so filling the region grown by that much
-    gives its cells the values that the fill of the whole raster gives them."""
+    gives its cells the values that the fill of the whole raster gives them (filling.py). With `cache`
+    (a ShadingCache), a region of at most KEPT_CELLS cells is copied alike, and only the blocks that hold
+    its holes are filled, each once for the runs after on the same grid (filling.KeptFill)."""
 
-    def __init__(self, dataset, band_index, dem, scanned, region=None, workdir=None, water=None):
-        self._region = region
+    def __init__(self, dataset, band_index, dem, scanned, region=None, workdir=None, water=None, cache=None):
+        self._region, self._cache = region, cache
         super().__init__(dataset, band_index, dem, scanned, workdir, water)
 
     def _fill(self, dataset, band_index, workdir):
@@ -157,8 +147,13 @@ class PlannedElevations(Elevations):
         view = gdal.Translate("", dataset, format="VRT", bandList=[band_index],
                               srcWin=[left, top, right - left, bottom - top])
         self._keep.append(view)
+        kept = self._cache is not None and self._region.size <= KEPT_CELLS
         with self._from_dem(top, left, bottom - top, right - left):
-            return _RegionBand(super()._fill(view, 1, workdir), top, left)
+            copy = _RegionBand(self._copy(view, 1, workdir, filled=not kept), top, left)
+            if not kept:
+                return copy
+            return KeptFill(dataset, band_index, self.dem, self._region, copy,
+                            self._cache.fills(self.dem, source_identity(dataset, band_index)))
 
 
 def scan_area(dataset, band_index, area):
@@ -171,7 +166,7 @@ def scan_area(dataset, band_index, area):
     for row in range(area.row, area.row + area.height, CHUNK_ROWS):
         rows = min(CHUNK_ROWS, area.row + area.height - row)
         with reading(dem, row, area.col, rows, area.width):
-            values, valid = _values(band, row, area.col, rows, area.width)
+            values, valid = values_and_valid(band, row, area.col, rows, area.width)
         missing += int(valid.size - valid.sum())
         if valid.any():
             z_min, z_max = min(z_min, values[valid].min()), max(z_max, values[valid].max())
