@@ -8,13 +8,16 @@ in a process of its own, which must exit 0: a use of freed memory shows as a cra
   crashes the interpreter as it exits (a failing test's traceback past pytest-qgis's exit did). A
   ShadingCache kept past QGIS's exit, as the live view keeps its own, holds no dataset.
 """
+import contextlib
 import os
 import subprocess
 import sys
 
 import pytest
 
-from rasters import dem
+from rasters import crop_dem, dem
+from relief_shading_plugin.core import Report, shade_dem
+from shading import LAMBERT
 from scripts.water_polygons import KATTEGAT_SEA, water_polygons
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -101,3 +104,33 @@ def test_quitting_qgis_with_a_cache_of_views_ends_the_process_cleanly(tmp_path):
     assert "0 datasets open" in said and "QGIS exited" in said
     pyramids = os.listdir(tmp_path / "cache")
     assert len(pyramids) == 1 and "dem.vrt.ovr" in os.listdir(tmp_path / "cache" / pyramids[0])
+
+
+class StopsMidRun(Report):
+    """Fails at the first progress, as a read or a write that fails mid-run would."""
+
+    def progress(self, fraction):
+        raise RuntimeError("stopped mid-run")
+
+
+def _open_files_under(folder):
+    links = []
+    for fd in os.listdir("/proc/self/fd"):
+        with contextlib.suppress(OSError):   # the descriptor that listed them is closed by now
+            links.append(os.readlink(os.path.join("/proc/self/fd", fd)))
+    return sorted(link for link in links if link.startswith(str(folder)))
+
+
+@pytest.mark.parametrize("holes", [False, True], ids=["whole DEM", "DEM with holes, filled in the run folder"])
+def test_a_failed_run_lets_go_of_its_files_while_its_error_is_kept(tmp_path, holes):
+    """The error of a failed run is kept (a dialog, a log, a test holds it); the datasets of the frames it
+    went through are closed all the same: a file of the run left open could not be removed or its disk
+    unmounted, and a dataset closed after QGIS's exit crashes the process."""
+    source = crop_dem(dem("mount_st_helens_volcano_30m" if holes else "san_gabriel_mountains_30m"),
+                      tmp_path / "dem.tif", 0, 0, 300, 300)
+    run_folder = tmp_path / "run"
+    run_folder.mkdir()
+    with pytest.raises(RuntimeError, match="stopped mid-run") as failed:
+        shade_dem(source, str(tmp_path / "shading.tif"), LAMBERT, None, StopsMidRun(), str(run_folder))
+    assert failed.value.__traceback__ is not None   # kept, with its frames
+    assert _open_files_under(tmp_path) == []

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from .blocks import lattice_blocks
 from .window_loop import write_shading
 from .cache import ShadingCache
-from .errors import Cancelled, ShadingError
+from .errors import Cancelled, ShadingError, letting_go_on_failure
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
 from .onnxruntime_install import (find_python, install_folder_from, install_hint, onnxruntime_requirements,
                                   python_candidates)
@@ -81,6 +81,7 @@ def _open(input_path, output_path, model_path, options, cache=None):
     return dataset, (cache.model(running, options.device, load) if cache else load())
 
 
+@letting_go_on_failure
 def scan_block(source, band, area):
     """(lowest, highest elevation, nodata cells) of the cells of `area` (a Window) of band `band` of the
     raster at `source`: one part of a plan's scan, split over processes."""
@@ -92,6 +93,7 @@ def _scan_here(source, band, height, width):
     return scan_block(source, band, Window(0, 0, height, width))
 
 
+@letting_go_on_failure
 def plan_run(input_path, output_path, model_path, options, report, workdir, scan=None, made_of_shading=()):
     """The ShadingPlan of a run whose areas other processes shade (shade_area) into `workdir`: the DEM
     and the model opened and checked, the run decided (plan.plan_shading; `scan` by default in this
@@ -107,6 +109,7 @@ def _run_folder(workdir):
     return contextlib.nullcontext(workdir) if workdir else tempfile.TemporaryDirectory(prefix=".neural_hillshade_")
 
 
+@letting_go_on_failure
 def shade_area(plan, model, area, path, report=None, workdir=None, cache=None):
     """Shade the cells of `area` (a Window of the plan's grid) into their own GeoTIFF at `path`, reading
     only the cells of the source its tiles need and filling holes there (in `workdir`, by default a
@@ -121,6 +124,7 @@ def shade_area(plan, model, area, path, report=None, workdir=None, cache=None):
         return write_shading(plan, model, elevations, area_windows, path, area, report or Report())
 
 
+@letting_go_on_failure
 def shade_dem(input_path, output_path, model_path, options=None, report=None, folder=None, cache=None,
               made_of_shading=()):
     """Shade band `options.band` of a DEM into an 8-bit GeoTIFF at `output_path`; returns a ShadeResult.
