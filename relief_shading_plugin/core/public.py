@@ -16,17 +16,17 @@ import time
 from dataclasses import dataclass
 
 from .blocks import lattice_blocks
-from .window_loop import write_shading
 from .cache import ShadingCache
+from .dem_checks import open_elevation, refuse_overwriting
 from .errors import Cancelled, ShadingError, letting_go_on_failure
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
 from .onnxruntime_install import (find_python, install_folder_from, install_hint, onnxruntime_requirements,
                                   python_candidates)
 from .parameters import PARAMETERS, SHELL, group, named, naming, parameter_named
-from .dem_checks import open_elevation, refuse_overwriting
 from .plan import RunFiles, ShadingPlan, check_options, plan_shading
 from .raster_io import PlannedElevations, gdal_exceptions, scan_area
 from .space import check_free_space, disk_space_checked
+from .window_loop import write_shading
 from .windows import Window, cut
 
 __all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
