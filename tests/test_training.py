@@ -20,7 +20,8 @@ from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
-from training.model import Shader, UNet, bandpass, lambert, network
+from training.bands import bandpass
+from training.model import Shader, UNet, lambert, network
 from training.prepare import prepare, slope_degrees
 from training.loss import ShadingLoss
 from training.regions import TrainingSource
@@ -334,6 +335,33 @@ def test_the_detail_gain_starts_as_the_broad_unets_shading_and_turns_the_detail_
     assert after == pytest.approx(before * np.e, rel=0.1)
     with pytest.raises(ValueError, match="needs broad"):
         network(Config(detail_gain=4, broad_unet=False), (0.0, 1000.0))
+
+
+def test_the_detail_drawer_starts_as_the_shading_it_is_given_and_draws_only_where_the_output_needs_it():
+    """Zero at first (the gained network's shading exactly); once drawing, its output on the tile's
+    central crop is the same whether it draws the whole tile (training) or only the crop (export)."""
+    drawing, plain = (network(Config(detail_gain=4, draw=draw), (0.0, 1000.0)).eval() for draw in (6, 0))
+    plain.load_state_dict({k: v for k, v in drawing.state_dict().items() if not k.startswith("drawer.")})
+    z = torch.from_numpy(np.cumsum(np.random.default_rng(6).normal(size=(1, 1, 256, 256)), 2).astype(np.float32)) / 50
+    with torch.no_grad():
+        assert torch.equal(drawing(z), plain(z))
+        torch.nn.init.normal_(drawing.drawer.net[-1].weight, std=0.3)
+        whole = drawing(z)
+        assert (whole - plain(z)).abs().max() > 0.01
+        assert torch.allclose(drawing(z, 50), whole[..., 50:-50, 50:-50], atol=1e-6)
+
+
+def test_the_drawers_curvature_is_negative_on_ridges_and_positive_in_valleys():
+    from training.detail import curvatures
+    rows, cols = np.mgrid[0:64, 0:64].astype(np.float32)
+    ridge = torch.from_numpy(-np.abs(cols - 32) * 0.5)[None, None]      # a crest along column 32
+    slopes, _ = network(Config(draw=4), (0.0, 10.0)).slopes_and_lights(ridge)
+    curvature = curvatures(slopes)
+    assert curvature.shape == (1, 2, 64, 64)
+    assert (curvature[0, :, 16:48, 31:34] < -0.05).all()                # on the crest
+    assert curvature[0, :, 16:48, 8:24].abs().max() < 1e-4              # on the planes either side
+    valley = curvatures(-slopes)
+    assert torch.allclose(valley, -curvature)
 
 
 def test_the_l1_norm_weighs_errors_by_their_size_not_their_square(pair):

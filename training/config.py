@@ -47,7 +47,7 @@ class Config:
     coarse_unet: bool = True       # SlopeShading's U-Net on 2 x 2 cells, the light mix adds the detail
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
     broad_unet: bool = True        # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
-    refine: int = 0                # filters of a full-resolution refinement stage after the mix (0: none)
+    draw: int = 0                  # filters of the nonlinear detail stage at the output's cells (0: none; detail.py)
     detail_gain: int = 0           # filters of the detail's gain per cell, adapting to the input (0: none)
     train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss
@@ -56,6 +56,7 @@ class Config:
     energy_weight: float = 10.0
     loss_norm: str = "mse"         # the error's norm in the first two terms: "mse" or "l1" (training/loss.py)
     max_dropout: float = 0.2       # innermost level; lighter than the paper
+    weight_decay: float = 0.0      # AdamW's decoupled weight decay (0: plain Adam)
     batch_size: int = 8
     steps: int = 500
     lr: float = 1e-3

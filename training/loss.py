@@ -2,7 +2,7 @@
 import torch
 
 from relief_shading_plugin.core.errors import ShadingError
-from training.model import DETAIL_REACH, DETAIL_SIGMAS, EDGE_SIGMAS, bandpass, blur
+from training.bands import DETAIL_REACH, DETAIL_SIGMAS, EDGE_SIGMAS, bandpass, blur
 
 
 NORMS = {"mse": torch.square, "l1": torch.abs}

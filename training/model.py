@@ -13,14 +13,14 @@ convolution forces layout changes (the paper's is `upsampling="transposed"`).
 input and learns a correction to a Lambert shading, instead of learning slopes from scratch.
 """
 
-import math
-
 import numpy as np
 import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
 from relief_shading_plugin.core.slope import HORN_EAST, HORN_NORTH, lambert
+from training.bands import DETAIL_SIGMAS, blur, bandpass
+from training.detail import DRAWER_MARGIN, DetailDrawer, DetailGain
 
 LEVELS = 5   # pooling steps: input sides must be multiples of 2**5 = 32
 
@@ -50,6 +50,11 @@ def up_step(c_in, c_out, upsampling):
     raise ValueError(f"upsampling must be 'nearest' or 'transposed', not {upsampling!r}")
 
 
+def inner(image, border):
+    """The image less `border` cells on each side."""
+    return image[..., border:image.shape[-2] - border, border:image.shape[-1] - border]
+
+
 class UNet(nn.Module):
     """len(channels) levels, one pooling step between each two. `padding_mode` "replicate": the
     convolutions see a tile's outermost cells repeated beyond its edge instead of zeros, so flat land
@@ -77,44 +82,16 @@ class UNet(nn.Module):
                     nn.init.zeros_(m.bias)
         nn.init.constant_(self.head.bias, 0.5)   # start at mid grey, not black
 
-    def forward(self, x):
-        """Unclipped shading of the whole tile (the loss sees it before clipping, so gradients
-        do not vanish for values beyond [0, 1]; `Shader` clips)."""
+    def forward(self, x, border=0):
+        """Unclipped shading of the tile less `border` cells on each side (the loss sees it before
+        clipping, so gradients do not vanish for values beyond [0, 1]; `Shader` clips)."""
         skips = []
         for i, block in enumerate(self.down):
             x = block(x if i == 0 else nn.functional.max_pool2d(x, 2))
             skips.append(x)
         for up, merge, skip in zip(self.up, self.merge, reversed(skips[:-1])):
             x = merge(torch.cat([up(x), skip], dim=1))
-        return self.head(x)
-
-
-DETAIL_SIGMAS = (1, 8)   # cells: the band of the yardstick's r_detail, the detail a cartographer draws
-EDGE_SIGMAS = (0.5, 2)   # cells: the yardstick's edge_energy band, crests and gullies
-TRUNCATE = 3             # Gaussian kernels reach 3 sigma
-DETAIL_REACH = TRUNCATE * max(DETAIL_SIGMAS)   # cells a band-pass sees beyond each cell
-
-
-def gaussian(sigma):
-    radius = math.ceil(TRUNCATE * sigma)   # whole cells either side: the kernel stays centred
-    x = torch.arange(-radius, radius + 1, dtype=torch.float32)
-    k = torch.exp(-x * x / (2 * sigma * sigma))
-    return k / k.sum()
-
-
-def blur(image, sigma, same=True):
-    """Gaussian blur; `same`: zero-padded to the input's size, else only the cells it fully sees."""
-    k = gaussian(sigma).to(image)
-    pad = len(k) // 2 if same else 0
-    return F.conv2d(F.conv2d(image, k.view(1, 1, 1, -1), padding=(0, pad)), k.view(1, 1, -1, 1), padding=(pad, 0))
-
-
-def bandpass(image, same=True, sigmas=DETAIL_SIGMAS):
-    """Gaussian of sigma 1 minus sigma 8 cells (as the yardstick's r_detail). Without `same`, the
-    result covers the input less DETAIL_REACH cells on each side."""
-    fine, broad = (blur(image, sigma, same) for sigma in sigmas)
-    trim = (fine.shape[-1] - broad.shape[-1]) // 2
-    return fine - broad if same else fine[..., trim:-trim, trim:-trim] - broad
+        return inner(self.head(x), border)
 
 
 class SlopeShading(nn.Module):
@@ -135,10 +112,10 @@ class SlopeShading(nn.Module):
     With so little manual relief to learn from, the network starts from a plain shading and
     spends its training on the cartographer's generalisation and local light.
 
-    With `refine` (a number of filters), a small full-resolution stage after all that sees the
-    Lambert shadings and the shading so far and adds a correction of its own: the light mix is
-    linear, so it can only shade a soft DEM's rounded crest as a ramp; three 3 x 3 convolutions
-    with ReLU can turn that ramp into the sharp change from light to shadow the cartographer draws.
+    With `draw` (a number of filters), a small nonlinear stage after all that (`DetailDrawer`) redraws
+    the detail at the output's cells from the Lambert shadings, the shading so far and the terrain's
+    curvature: the light mix is linear, so it can only shade a soft DEM's rounded crest as a ramp; the
+    drawer can turn that ramp into the sharp change from light to shadow the cartographer draws.
 
     With `detail_gain` (a number of filters), the detail gets a gain per cell that adapts to the input
     (`DetailGain`): the light mix is linear, so it passes a soft DEM's softness on; the gain, seen from
@@ -150,7 +127,7 @@ class SlopeShading(nn.Module):
     """
 
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
-                 upsampling="nearest", detail_mix=False, coarse=False, broad=False, refine=0, padding_mode="zeros",
+                 upsampling="nearest", detail_mix=False, coarse=False, broad=False, draw=0, padding_mode="zeros",
                  detail_gain=0):
         super().__init__()
         if broad and not detail_mix:
@@ -175,7 +152,7 @@ class SlopeShading(nn.Module):
             nn.init.zeros_(self.mix.bias)
             with torch.no_grad():
                 self.mix.weight[0, 0] = 1.0
-        self.refine = refinement(2 + len(self.lights), refine, padding_mode) if refine else None
+        self.drawer = DetailDrawer(1 + len(self.lights), draw, padding_mode) if draw else None
         if detail_gain and not broad:
             raise ValueError("detail_gain scales the detail of the light mix: it needs broad and detail_mix")
         self.detail_gain = DetailGain(1 + len(self.lights), detail_gain, padding_mode) if detail_gain else None
@@ -186,7 +163,8 @@ class SlopeShading(nn.Module):
         p, q = pq[:, :1], pq[:, 1:]
         return pq, torch.cat([lambert(p, q, azimuth) for azimuth in (315,) + self.lights], 1)
 
-    def forward(self, z):
+    def forward(self, z, border=0):
+        """The shading of the tile less `border` cells on each side."""
         pq, lights = self.slopes_and_lights(z)
         lit = lights[:, :1]
         features = torch.cat([z, pq, lights], 1)
@@ -196,7 +174,7 @@ class SlopeShading(nn.Module):
             correction = self.unet(features)
         shading = correction + self.tone[0] * lit + self.tone[1]
         if self.mix is None:
-            return shading
+            return inner(shading, border)
         if self.detail_gain is not None:
             shading = self.detail_gain(blur(shading, max(DETAIL_SIGMAS)), self.mix(lights), lights)
         elif self.broad:   # nothing finer than the band's upper sigma from the U-Net: no steps of its cells
@@ -204,55 +182,19 @@ class SlopeShading(nn.Module):
             shading = mix + blur(shading - mix, max(DETAIL_SIGMAS))
         else:
             shading = shading + bandpass(self.mix(lights) - shading)
-        if self.refine is None:
-            return shading
-        return shading + self.refine(torch.cat([shading, lights], 1))
-
-
-GAIN_CELLS = 4       # the gain is predicted on cells 4 x 4 times larger: it varies with the terrain, not per cell
-GAIN_LIMITS = (-1.0, 2.0)   # log gain: the detail between e^-1 and e^2 times the mix's
-
-
-class DetailGain(nn.Module):
-    """broad + g_detail * (mix - blur_8 mix) + (g_edge - 1) * (mix - blur_2 mix): the light mix's detail
-    band (10 - 80 m on 10 m cells) and its edge band (crests and gullies, finer than 20 m) each turned up
-    or down per cell by a gain that a small network predicts from the Lambert shadings and from the
-    mix's local energy in both bands (a soft DEM: little edge energy for its detail energy). Both
-    gains start at 1, where this is the broad U-Net's shading: mix + blur_8(shading - mix)."""
-
-    def __init__(self, lights, filters, padding_mode):
-        super().__init__()
-        conv = lambda c_in, c_out, dilation=1: nn.Conv2d(c_in, c_out, 3, padding=dilation, dilation=dilation,
-                                                        padding_mode=padding_mode)
-        last = conv(filters, 2)
-        nn.init.zeros_(last.weight)
-        nn.init.zeros_(last.bias)
-        self.net = nn.Sequential(conv(lights + 2, filters), nn.ReLU(inplace=True), conv(filters, filters, 2),
-                                 nn.ReLU(inplace=True), last)
-
-    def forward(self, broad, mix, lights):
-        detail = mix - blur(mix, max(DETAIL_SIGMAS))
-        edge = mix - blur(mix, max(EDGE_SIGMAS))
-        energy = lambda band: torch.log(F.avg_pool2d(band.square(), GAIN_CELLS) + 1e-6)
-        features = torch.cat([F.avg_pool2d(lights, GAIN_CELLS), energy(detail), energy(edge)], 1)
-        gains = F.interpolate(self.net(features), scale_factor=GAIN_CELLS, mode="bilinear").clamp(*GAIN_LIMITS).exp()
-        return broad + gains[:, :1] * detail + (gains[:, 1:] - 1) * edge
-
-
-def refinement(c_in, filters, padding_mode):
-    """Three 3 x 3 convolutions at full resolution; the last starts at zero (adds nothing)."""
-    conv = lambda c_in, c_out: nn.Conv2d(c_in, c_out, 3, padding=1, padding_mode=padding_mode)
-    last = conv(filters, 1)
-    nn.init.zeros_(last.weight)
-    nn.init.zeros_(last.bias)
-    return nn.Sequential(conv(c_in, filters), nn.ReLU(inplace=True), conv(filters, filters), nn.ReLU(inplace=True), last)
+        if self.drawer is None:
+            return inner(shading, border)
+        # the drawer's features on the whole tile, the drawing only where the output needs it (and its reach)
+        features = self.drawer.features(shading, lights, pq)
+        keep = max(border - DRAWER_MARGIN, 0)
+        return inner(self.drawer(inner(shading, keep), inner(features, keep)), border - keep)
 
 
 def network(cfg, z_range):
     """The network of a configuration, its slope features scaled to the training elevations."""
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
-                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet, cfg.refine, cfg.padding,
+                            cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet, cfg.draw, cfg.padding,
                             cfg.detail_gain)
     if len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet:
         raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
@@ -267,5 +209,4 @@ class Shader(nn.Module):
         self.unet, self.border = unet, border
 
     def forward(self, elevation):
-        b = self.border
-        return self.unet(elevation)[..., b:-b, b:-b].clamp(0.0, 1.0)
+        return self.unet(elevation, self.border).clamp(0.0, 1.0)

@@ -29,7 +29,8 @@ from relief_shading_plugin.core.tiling import TileGeometry
 from training.config import ROOT, Config
 from training.export import export
 from training.loss import ShadingLoss
-from training.model import DETAIL_REACH, Shader, bandpass, network
+from training.bands import DETAIL_REACH, bandpass
+from training.model import Shader, network
 from training.prepare import slope_degrees
 from training.regions import training_pairs, training_range
 from training.sampling import Sampler
@@ -167,7 +168,8 @@ def train(cfg, out, resume=False, log=sys.stderr):
         model.mix.requires_grad_(cfg.train_mix)
     # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
     ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
-    optimiser = torch.optim.Adam(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8)
+    optimiser = torch.optim.AdamW(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8,
+                                  weight_decay=cfg.weight_decay)
     history, start, train_seconds = {"loss": [], "validation": []}, 0, 0.0
     checkpoint_path = os.path.join(out, "checkpoint.pt")
     if resume:
