@@ -245,6 +245,22 @@ def test_exported_model_matches_torch_on_a_real_dem_and_loads_in_the_plugin(smok
 
 
 @pytest.mark.slow
+def test_the_learning_curve_has_a_line_per_run_and_a_point_per_validation(smoke, tmp_path):
+    from training.curve import curves, main as draw_curve
+    by_region, multidirectional = curves([str(smoke), str(smoke)], ["one", "two"])
+    summary = json.loads((smoke / "summary.json").read_text())
+    assert set(by_region) == set(summary["baselines"]) == set(multidirectional)
+    for region, runs in by_region.items():
+        assert set(runs) == {"one", "two"}
+        assert runs["one"]["edge_energy"] == [(v["step"], v["by_region"][region]["edge_energy"])
+                                              for v in summary["validation"]]
+    draw_curve([str(smoke), "--out", str(tmp_path / "curve.png")])
+    assert gdal.Open(str(tmp_path / "curve.png")).RasterXSize > 500
+    with pytest.raises(SystemExit):
+        draw_curve([str(smoke), "--labels", "a", "b", "--out", str(tmp_path / "x.png")])
+
+
+@pytest.mark.slow
 def test_the_export_warns_of_nothing_and_writes_one_self_contained_file(smoke, tmp_path):
     path = tmp_path / "model.onnx"
     with warnings.catch_warnings():
