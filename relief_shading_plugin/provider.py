@@ -4,6 +4,7 @@ import os
 from qgis.core import QgsProcessingProvider
 from qgis.PyQt.QtGui import QIcon
 
+from .colour_algorithm import ColourAlgorithm
 from .shade_algorithm import ShadeAlgorithm
 
 ICON = os.path.join(os.path.dirname(__file__), "icon.png")
@@ -25,7 +26,8 @@ class NeuralHillshadeProvider(QgsProcessingProvider):
         return QIcon(ICON)
 
     def supportedOutputRasterLayerExtensions(self):  # noqa: N802
-        return ["tif"]   # the shading is always an 8-bit GeoTIFF
+        return ["tif"]   # the shading and the colour relief are always 8-bit GeoTIFFs
 
     def loadAlgorithms(self):  # noqa: N802
         self.addAlgorithm(ShadeAlgorithm())
+        self.addAlgorithm(ColourAlgorithm())

@@ -33,18 +33,26 @@ WATER_FORMATS = ["gpkg", "shp"]
 # (the help as the label's tooltip; the help panel lists the same texts)
 ALGORITHM_PARAMETERS = [parameter for parameter in PARAMETERS if parameter.processing]
 
-HELP = "\n".join((
-    "<p>Draws a relief shading in the manner of Swiss manual relief: a neural network trained on "
-    "hand-drawn shading generalises the terrain, turns the light locally to model each landform and gives "
-    "high mountains more contrast than lowlands. The result is a grey image on the grid of the elevation "
-    "model, ready to multiply over a map.</p>",
-    "<h3>Parameters</h3>",
-    "<dl>",
-    *(f"<dt>{p.label}{', advanced' if p.group == 'advanced' else ''}</dt><dd>{p.help}</dd>"
-      for p in ALGORITHM_PARAMETERS),
-    "</dl>",
-    "<p>Method: Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. "
-    "(2021), Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).</p>"))
+NEURAL_SHADING = ("Jenny, B., Heitzler, M., Singh, D., Farmakis-Serebryakova, M., Liu, J. C. and Hurni, L. (2021), "
+                  "Cartographic Relief Shading with Neural Networks, IEEE TVCG 27(2).")
+
+
+def algorithm_help(introduction, parameters, methods):
+    """The help panel: what the algorithm draws, each parameter's help under its label, the methods."""
+    return "\n".join((
+        f"<p>{introduction}</p>",
+        "<h3>Parameters</h3>",
+        "<dl>",
+        *(f"<dt>{p.label}{', advanced' if p.group == 'advanced' else ''}</dt><dd>{p.help}</dd>" for p in parameters),
+        "</dl>",
+        f"<p>Method: {' '.join(methods)}</p>"))
+
+
+HELP = algorithm_help(
+    "Draws a relief shading in the manner of Swiss manual relief: a neural network trained on hand-drawn shading "
+    "generalises the terrain, turns the light locally to model each landform and gives high mountains more "
+    "contrast than lowlands. The result is a grey image on the grid of the elevation model, ready to multiply "
+    "over a map.", ALGORITHM_PARAMETERS, [NEURAL_SHADING])
 
 
 def grey_shading(layer):
@@ -151,10 +159,18 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
     def createInstance(self):  # noqa: N802
         return ShadeAlgorithm()
 
+    def table(self):
+        """The entries of the core's table that are this algorithm's parameters, in the dialog's order."""
+        return ALGORITHM_PARAMETERS
+
+    def definition(self, parameter):
+        """The QGIS parameter of an entry of the table."""
+        return _definition(parameter, self.models)
+
     def initAlgorithm(self, config=None):  # noqa: N802
         self.models = shipped_models()
-        for parameter in ALGORITHM_PARAMETERS:
-            definition = _definition(parameter, self.models)
+        for parameter in self.table():
+            definition = self.definition(parameter)
             definition.setHelp(parameter.help)
             if parameter.group == "advanced":
                 definition.setFlags(definition.flags() | ADVANCED)
@@ -219,19 +235,27 @@ class ShadeAlgorithm(QgsProcessingAlgorithm):
         return choose_model(self.models, name, self.parameterAsFile(parameters, "MODEL_FILE", context) or None,
                             options.map_scale, report)
 
-    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
-        layer = self.parameterAsRasterLayer(parameters, "INPUT", context)
+    def file_raster(self, parameters, name, context, what="The input", choose="a DEM"):
+        """The layer of a raster parameter, read by GDAL from its file."""
+        layer = self.parameterAsRasterLayer(parameters, name, context)
         if layer is None:
-            raise QgsProcessingException(f"The input {parameters.get('INPUT')} cannot be read as a raster. "
-                                         "Choose a DEM in a format GDAL reads, such as GeoTIFF.")
+            raise QgsProcessingException(f"{what} {parameters.get(name)} cannot be read as a raster. "
+                                         f"Choose {choose} in a format GDAL reads, such as GeoTIFF.")
         if layer.providerType() != "gdal":
             raise QgsProcessingException(f"The layer {layer.name()} is not a file raster (provider "
                                          f"{layer.providerType()}); save it as a GeoTIFF first.")
+        return layer
+
+    def run_core(self, layer, output, parameters, context, options, report):
+        """The core's run."""
+        return shade_dem(layer.source(), output, self._model(parameters, context, options, report), options, report)
+
+    def processAlgorithm(self, parameters, context, feedback):  # noqa: N802
+        layer = self.file_raster(parameters, "INPUT", context)
         output = self.parameterAsOutputLayer(parameters, "OUTPUT", context)
         options, report = self._options(parameters, context, layer, feedback), FeedbackReport(feedback)
         try:
-            result = shade_dem(layer.source(), output, self._model(parameters, context, options, report), options,
-                               report)
+            result = self.run_core(layer, output, parameters, context, options, report)
         except ShadingError as error:
             raise QgsProcessingException(str(error)) from error
         except Cancelled:

@@ -42,10 +42,11 @@ def _same_file(a, b):
         return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
 
 
-def refuse_overwriting(output_path, dataset, model_paths):
-    """Stop before any work if the output would replace the DEM (or a file it is made of) or a model."""
+def refuse_overwriting(output_path, dataset, model_paths, others=()):
+    """Stop before any work if the output would replace the DEM (or a file it is made of), a model or
+    another input, (what, path) each of `others`."""
     protected = [("the input DEM", path) for path in dataset.GetFileList() or []]
-    protected += [("the model file", path) for path in model_paths]
+    protected += [("the model file", path) for path in model_paths] + list(others)
     for what, path in protected:
         if _same_file(str(output_path), path):
             raise ShadingError(f"The output {output_path} is {what} {path}: writing the shading there would "

@@ -9,6 +9,7 @@ so each adapter's user reads the name it typed (see naming).
 import contextlib
 import contextvars
 
+from .colour_parameters import COLOUR_PARAMETERS
 from .parameter_table import PARAMETERS
 
 PROCESSING, SHELL = "processing", "shell"   # the namings: Processing's NAME, the command line's --name
@@ -40,4 +41,4 @@ def group(name):
     return [parameter for parameter in PARAMETERS if parameter.group == name]
 
 
-_BY_NAME = {parameter.name: parameter for parameter in PARAMETERS}
+_BY_NAME = {parameter.name: parameter for parameter in PARAMETERS + COLOUR_PARAMETERS}

@@ -17,6 +17,9 @@ from dataclasses import dataclass
 
 from .blocks import lattice_blocks
 from .cache import ShadingCache
+from .colour import Colouring, ColourResult, colour_shading
+from .colour_parameters import COLOUR_PARAMETERS, colour_run_parameters
+from .colour_tables import ColourTable, load_colour_table, shipped_colour_tables
 from .dem_checks import open_elevation, refuse_overwriting
 from .errors import Cancelled, ShadingError, letting_go_on_failure
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
@@ -29,12 +32,13 @@ from .space import check_free_space, disk_space_checked
 from .window_loop import write_shading
 from .windows import Window, cut
 
-__all__ = ["Cancelled", "DEFAULT_MODEL", "DEVICES", "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions",
-           "ShadeResult", "ShadingCache", "ShadingError", "ShadingPlan", "Window", "check_free_space", "choose_model",
-           "cut", "disk_space_checked", "find_python", "gdal_exceptions", "group", "install_folder_from",
-           "install_hint", "lattice_blocks", "load_model", "named", "naming", "onnxruntime_requirements",
+__all__ = ["COLOUR_PARAMETERS", "Cancelled", "ColourResult", "ColourTable", "Colouring", "DEFAULT_MODEL", "DEVICES",
+           "PARAMETERS", "PRECISIONS", "Report", "SHELL", "ShadeOptions", "ShadeResult", "ShadingCache", "ShadingError",
+           "ShadingPlan", "Window", "check_free_space", "choose_model", "colour_dem", "colour_run_parameters", "cut",
+           "disk_space_checked", "find_python", "gdal_exceptions", "group", "install_folder_from", "install_hint",
+           "lattice_blocks", "load_colour_table", "load_model", "named", "naming", "onnxruntime_requirements",
            "parameter_named", "plan_run", "python_candidates", "scan_block", "shade_area", "shade_dem",
-           "shipped_models"]
+           "shipped_colour_tables", "shipped_models"]
 
 
 class Report:
@@ -99,9 +103,10 @@ def plan_run(input_path, output_path, model_path, options, report, workdir, scan
     and the model opened and checked, the run decided (plan.plan_shading; `scan` by default in this
     process). `made_of_shading`: what the caller makes of the shading in `workdir`, (bytes a cell at
     most, what) each, for the check of the run's space before the work."""
-    dataset, model = _open(input_path, output_path, model_path, options)
-    return plan_shading(dataset, model, options, report, workdir, RunFiles(workdir, None, made_of_shading),
-                        scan or _scan_here)
+    with gdal_exceptions():
+        dataset, model = _open(input_path, output_path, model_path, options)
+        return plan_shading(dataset, model, options, report, workdir, RunFiles(workdir, None, made_of_shading),
+                            scan or _scan_here)
 
 
 def _run_folder(workdir):
@@ -110,37 +115,60 @@ def _run_folder(workdir):
 
 
 @letting_go_on_failure
-def shade_area(plan, model, area, path, report=None, workdir=None, cache=None):
+def shade_area(plan, model, area, path, report=None, workdir=None, cache=None, colouring=None):
     """Shade the cells of `area` (a Window of the plan's grid) into their own GeoTIFF at `path`, reading
     only the cells of the source its tiles need and filling holes there (in `workdir`, by default a
     folder of its own; with `cache`, a ShadingCache, only near the holes and once for the runs after).
-    `model` is the plan's model file, loaded in this process. Returns (the file written, the tiles
-    shaded); a tile that several areas need is shaded by each."""
+    `model` is the plan's model file, loaded in this process. With `colouring` (a Colouring of a table
+    over the plan's z_range, the same for every area), the colour relief in RGBA. Returns (the file
+    written, the tiles shaded); a tile that several areas need is shaded by each."""
     with gdal_exceptions(), _run_folder(workdir) as folder:
         area_windows = plan.windows_of(area)
         region = plan.read_region({tile for _, _, needed in area_windows for tile in needed})
         elevations = PlannedElevations(open_elevation(plan.source, plan.band), plan.band, plan.dem, plan.scanned,
                                        region, folder, plan.water, cache)
-        return write_shading(plan, model, elevations, area_windows, path, area, report or Report())
+        return write_shading(plan, model, elevations, area_windows, path, area, report or Report(), colouring)
+
+
+def _table(colours):
+    return colours if isinstance(colours, ColourTable) else load_colour_table(colours)
 
 
 @letting_go_on_failure
 def shade_dem(input_path, output_path, model_path, options=None, report=None, folder=None, cache=None,
-              made_of_shading=()):
+              made_of_shading=(), colours=None):
     """Shade band `options.band` of a DEM into an 8-bit GeoTIFF at `output_path`; returns a ShadeResult.
     `folder`: the caller's run folder, which takes the temporary files and the shading itself
     (folder/shading.tif) for the caller to move to `output_path`; by default a temporary folder.
     `cache`: a ShadingCache kept between runs (the live view's), so that a run repeats no work of the last.
     `made_of_shading`: what the caller makes of the shading in `folder`, (bytes a cell at most, what)
-    each, for the check of the run's space before the work."""
+    each, for the check of the run's space before the work. `colours` (a ColourTable, or what
+    load_colour_table reads): the colour relief instead, in RGBA, over the run's elevation range."""
     options, report = options or ShadeOptions(), report or Report()
     started = time.perf_counter()
+    table = None if colours is None else _table(colours)   # a table that cannot be read stops before the work
     with gdal_exceptions(), _run_folder(folder) as workdir:
         dataset, model = _open(input_path, output_path, model_path, options, cache)
         target = output_path if folder is None else os.path.join(folder, "shading.tif")
         files = RunFiles(os.path.dirname(os.path.abspath(target)), workdir, made_of_shading)
         plan = plan_shading(dataset, model, options, report, workdir, files, _scan_here, cache)
-        path, tile_count = shade_area(plan, model, plan.area, target, report, workdir, cache)
+        colouring = None if table is None else Colouring(table, plan.z_range)
+        path, tile_count = shade_area(plan, model, plan.area, target, report, workdir, cache, colouring)
     seconds = time.perf_counter() - started
     report.info(f"Shaded {tile_count} tiles in {seconds:.2f} s" + (f"; wrote {path}." if folder is None else "."))
     return ShadeResult(path, plan.model_name, plan.azimuth, plan.k_range, plan.z_range, plan.cell_m, seconds)
+
+
+@letting_go_on_failure
+def colour_dem(input_path, output_path, colours="swiss", model_path=None, options=None, shading=None, report=None,
+               cache=None):
+    """The colour relief of band `options.band` of a DEM: an RGBA GeoTIFF at `output_path`, each cell in the
+    colour of `colours` (a ColourTable, or what load_colour_table reads) at its grey and elevation. The grey
+    shading at `shading` (on its grid), or with `shading` None the DEM shaded first by shade_dem with
+    `model_path`, `options` and `cache`, in the same run. Returns a ColourResult."""
+    options, report, table = options or ShadeOptions(), report or Report(), _table(colours)
+    if shading is None:
+        result = shade_dem(input_path, output_path, model_path, options, report, cache=cache, colours=table)
+        return ColourResult(result.path, table.name, result.z_range, result.seconds, result)
+    with gdal_exceptions(), _run_folder(None) as workdir:
+        return colour_shading(shading, input_path, output_path, table, options, report, workdir)

@@ -183,14 +183,24 @@ def resampled(dataset, band_index, grid, workdir, pyramid=None):
                           resampleAlg="cubic", outputType=gdal.GDT_Float32)
 
 
-def shading_space(rows, cols):
-    """(bytes at most, what) of the shading of rows x cols cells: GDAL writes a byte a cell at most
-    (DEFLATE makes it smaller, but not always much)."""
-    return rows * cols, f"the shading of {cols} x {rows} cells"
+def shading_space(rows, cols, bands=1):
+    """(bytes at most, what) of the shading of rows x cols cells (bands > 1: the colour relief): GDAL
+    writes a byte a cell and band at most (DEFLATE makes it smaller, but not always much)."""
+    return bands * rows * cols, f"the {'colour relief' if bands > 1 else 'shading'} of {cols} x {rows} cells"
+
+
+def grey_levels(shading, valid):
+    """Shading in [0, 1] as grey levels 1..255; 0 where no data."""
+    levels = (np.rint(np.clip(shading, 0.0, 1.0) * 254) + 1).astype(np.uint8)
+    levels[~valid] = 0
+    return levels
 
 
 class ShadingWriter:
-    """An 8-bit GeoTIFF written beside its destination and moved there only when complete."""
+    """An 8-bit GeoTIFF written beside its destination and moved there only when complete: the grey
+    shading, one band (colour.ColourWriter: the colour relief, four)."""
+    BANDS = 1
+    LAYOUT = []   # creation options for what the bands are
 
     def __init__(self, path, grid, projection, metadata):
         path = os.path.abspath(str(path))
@@ -201,15 +211,16 @@ class ShadingWriter:
             raise ShadingError(f"The output folder {folder} does not exist or is not writable; choose "
                                "another output file.")
         self.path, self.folder = path, folder
-        self.space = shading_space(grid.height, grid.width)
+        self.space = shading_space(grid.height, grid.width, self.BANDS)
         check_free_space(folder, *self.space)
         handle, self.partial = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".",
                                                 suffix=".partial.tif", dir=folder)
         os.close(handle)
         # DEFLATE level 1: twice as fast as the default level, files 2 % larger
         self.dataset = gdal.GetDriverByName("GTiff").Create(
-            self.partial, grid.width, grid.height, 1, gdal.GDT_Byte,
-            ["TILED=YES", "COMPRESS=DEFLATE", "ZLEVEL=1", "PREDICTOR=2", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS"])
+            self.partial, grid.width, grid.height, self.BANDS, gdal.GDT_Byte,
+            ["TILED=YES", "COMPRESS=DEFLATE", "ZLEVEL=1", "PREDICTOR=2", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS",
+             *self.LAYOUT])
         self.dataset.SetGeoTransform(grid.geotransform)
         if projection:
             self.dataset.SetProjection(projection)
@@ -217,14 +228,15 @@ class ShadingWriter:
         self.band = self.dataset.GetRasterBand(1)
         self.band.SetNoDataValue(0)
         self.band.SetColorInterpretation(gdal.GCI_GrayIndex)
+        self.describe_bands()
+
+    def describe_bands(self):
         self.band.SetDescription("shading")
 
     def write(self, window, shading, valid):
         """Shading in [0, 1] becomes grey levels 1..255; 0 is nodata."""
-        levels = (np.rint(np.clip(shading, 0.0, 1.0) * 254) + 1).astype(np.uint8)
-        levels[~valid] = 0
         with disk_space_checked(self.folder, *self.space):
-            self.band.WriteArray(levels, window.col, window.row)
+            self.band.WriteArray(grey_levels(shading, valid), window.col, window.row)
 
     def commit(self):
         self.band = None

@@ -162,24 +162,29 @@ def _shore_levels(mask_band, elevations, count, cancelled):
     return np.where(np.isnan(levels), elevations.z_min, levels)
 
 
-def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir, cancelled=lambda: False):
-    """Burn the polygons of `path` onto `grid` and find each body's level; None where no polygon
-    meets the raster. `elevations` (raster_io.Elevations) gives the DEM's cells on the grid."""
+def burnt_water(path, layer_name, grid, projection, workdir):
+    """(the mask, its bodies) of the polygons of `path` burnt onto `grid`, as Water.mask numbers them
+    (an open GDAL dataset, in `workdir`); (None, 0) where no polygon meets the raster."""
     source, layer = _layer(path, layer_name)   # a layer lives only as long as its source
     memory, numbered, count = _on_grid(layer, projection)
-    mask_path = os.path.join(workdir, "water.tif")
     check_free_space(workdir, 4 * grid.width * grid.height, "the water mask")
-    mask = gdal.GetDriverByName("GTiff").Create(mask_path, grid.width, grid.height, 1, gdal.GDT_Int32,
-                                                ["TILED=YES", "COMPRESS=DEFLATE", "BIGTIFF=IF_SAFER"])
+    mask = gdal.GetDriverByName("GTiff").Create(os.path.join(workdir, "water.tif"), grid.width, grid.height, 1,
+                                                gdal.GDT_Int32, ["TILED=YES", "COMPRESS=DEFLATE", "BIGTIFF=IF_SAFER"])
     mask.SetGeoTransform(grid.geotransform)
     if projection:
         mask.SetProjection(projection)
     if count:
         gdal.RasterizeLayer(mask, [1], numbered, options=["ATTRIBUTE=body"])
-    band = mask.GetRasterBand(1)
-    stats = band.ComputeRasterMinMax(False) if count else (0, 0)
-    if stats[1] <= 0:
+    if not count or mask.GetRasterBand(1).ComputeRasterMinMax(False)[1] <= 0:
+        return None, 0
+    return mask, count
+
+
+def water_bodies(path, layer_name, nodata, grid, projection, elevations, workdir, cancelled=lambda: False):
+    """Burn the polygons of `path` onto `grid` and find each body's level; None where no polygon
+    meets the raster. `elevations` (raster_io.Elevations) gives the DEM's cells on the grid."""
+    mask, count = burnt_water(path, layer_name, grid, projection, workdir)
+    if mask is None:
         return None
-    levels = _shore_levels(band, elevations, count, cancelled)
-    band = mask = None
-    return Water(mask_path, levels, nodata)
+    levels = _shore_levels(mask.GetRasterBand(1), elevations, count, cancelled)
+    return Water(mask.GetDescription(), levels, nodata)

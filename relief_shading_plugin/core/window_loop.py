@@ -146,10 +146,13 @@ def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
     return len(last_use)
 
 
-def write_shading(plan, model, elevations, windows, path, area, report):
+def write_shading(plan, model, elevations, windows, path, area, report, colouring=None):
     """Shade `windows` of `area` (a Window of the grid) into an 8-bit GeoTIFF of the area at `path`,
-    which appears only when complete. Returns (the file written, the tiles shaded)."""
-    writer = ShadingWriter(path, plan.area_grid(area), plan.projection, plan.metadata)
+    which appears only when complete; with `colouring` (colour.Colouring), the colour relief in RGBA.
+    Returns (the file written, the tiles shaded)."""
+    grid = plan.area_grid(area)
+    writer = ShadingWriter(path, grid, plan.projection, plan.metadata) if colouring is None else \
+        colouring.writer(path, grid, plan.projection, plan.metadata, elevations, plan.water, (area.row, area.col))
     try:
         shader = TileShader(model, elevations, plan.rotation, plan.tiles, plan.z_range, plan.k_range)
         tile_count = _shade_windows(windows, shader, plan, elevations, writer, (area.row, area.col), report)
