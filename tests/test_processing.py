@@ -20,9 +20,9 @@ from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.shade_algorithm import ShadeAlgorithm
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-NAMES = ["INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE", "MAP_SCALE",
-         "AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL", "WATER", "WATER_NODATA", "EXTENT", "BLEND",
-         "TILE_SIZE", "PRECISION", "DEVICE", "OUTPUT"]
+NAMES = ["INPUT", "BAND", "Z_FACTOR", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE",
+         "MAP_SCALE", "AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL", "WATER", "WATER_NODATA", "EXTENT",
+         "BLEND", "TILE_SIZE", "PRECISION", "DEVICE", "OUTPUT"]
 
 
 def test_algorithm_is_registered_with_help(provider):

@@ -95,7 +95,8 @@ class ShadingCache:
         """The water of `options` (WATER, its layer, as nodata) on `grid` of the DEM at `dem`, burnt by
         burn(folder) once per version of both files, into a folder that lasts as long as the cache. Each
         run gets a copy of its own: the handle on the mask that a Water opens when read is the run's."""
-        key = (_version(dem), _version(options.water), options.water_layer, options.water_nodata, grid)
+        key = (_version(dem), _version(options.water), options.water_layer, options.water_nodata, options.z_factor,
+               grid)   # the levels are metres: Z_FACTOR changes them
         return copy.copy(self._kept(self._water, key, lambda: burn(self._scratch_folder())))
 
     def _scratch_folder(self):

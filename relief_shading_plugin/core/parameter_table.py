@@ -74,6 +74,19 @@ PARAMETERS = (
               label='Band number',
               help='The band of the elevation layer that holds the elevations.',
               shell_help='the band that holds the elevations (default: {default})'),
+    Parameter('z_factor', 'number', minimum=0.001, maximum=1000, default=1.0, metavar='FACTOR',
+              label='Z factor (metres per elevation unit)',
+              help=('For an elevation model whose heights are not in metres and that does not say so: the metres '
+                    'one of its units makes, 0.3048 for feet, 0.3048006 for US survey feet. A layer that names its '
+                    'unit (the band\'s unit, such as ft or ftUS, or a vertical CRS in feet) is converted to metres '
+                    'by itself: leave 1. Another value takes the place of the unit the layer names, so it also '
+                    'corrects a wrong one. Z min and Z max are in metres either way, and the log says which unit '
+                    'was used. It is no vertical exaggeration: the network sets its contrast from the heights in '
+                    'metres; use Contrast for bolder relief.'),
+              shell_help=('the metres one unit of the DEM\'s elevations makes, for a DEM that is not in metres and '
+                          'does not say so: 0.3048 for feet, 0.3048006 for US survey feet. A DEM whose band unit or '
+                          'vertical CRS names its unit is converted by itself (default: {default}); another value '
+                          'takes the place of the unit it names')),
     Parameter('model', 'model', option=False, metavar='NAME',
               label='Shading model',
               help=("The network that shades. The shipped network learnt from swisstopo's hand-drawn 1:100,000 "

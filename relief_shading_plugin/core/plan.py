@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Optional
 
 from .dem_checks import DemFile
+from .elevation_unit import check_z_factor, elevation_unit
 from .errors import ShadingError
 from .grid import Grid, ground_cells, metres_per_cell, native_grid, refuse_too_coarse, shading_grid
 from .normalise import EXAGGERATION_POWER, automatic_k_range, check_k_range, check_z_range
@@ -89,6 +90,7 @@ def check_options(options):
                            "range is used).")
     if options.z_min is not None:
         check_z_range(options.z_min, options.z_max)
+    check_z_factor(options.z_factor)
     check_controls(options)
 
 
@@ -178,18 +180,21 @@ def _water(options, grid, projection, elevations, workdir, report):
     return water
 
 
-def _source(dataset, options, grid, native, workdir, scan, cache):
-    """(the source read, its band, the DEM's scan): the DEM, or a VRT of it resampled onto the grid (see
-    raster_io.resampled). The scan, by scan(path, band, height, width), is of the DEM's own cells: the
-    whole DEM's elevation range, whatever the cells and the extent shaded, so that a preview or a view
-    of the canvas has the tones of the whole run. `cache`: a ShadingCache that keeps the scan and the
-    pyramid for the next run, or None."""
+def _source(dataset, options, grid, native, workdir, scan, cache, report):
+    """(the source read, its band, the DEM's scan), where elevations enter the run, in metres: the DEM, or
+    a VRT of it resampled onto the grid or converted to metres (see raster_io.resampled, elevation_unit).
+    The scan, by scan(path, band, height, width), is of the DEM's own cells: the whole DEM's elevation
+    range, whatever the cells and the extent shaded, so that a preview or a view of the canvas has the
+    tones of the whole run. `cache`: a ShadingCache that keeps the scan and the pyramid, or None."""
     raster = (dataset.GetDescription(), options.band, native.height, native.width)
-    scanned = cache.scan(*raster, scan) if cache else scan(*raster)
+    unit = elevation_unit(dataset, options.band, options.z_factor)
+    scanned = unit.in_metres(cache.scan(*raster, scan) if cache else scan(*raster))
+    if unit.metres != 1:
+        report.info(unit.describe(scanned))
     pyramid = cache and cache.pyramid(dataset, options.band, native, grid)
-    if grid == native:
+    if grid == native and unit.metres == 1:
         return dataset, options.band, scanned
-    return resampled(dataset, options.band, grid, workdir, pyramid), 1, scanned
+    return resampled(dataset, options.band, grid, workdir, pyramid, unit.metres), 1, scanned
 
 
 def _burnt_water(dataset, options, grid, source, scanned, workdir, report, cache):
@@ -280,7 +285,7 @@ def plan_shading(dataset, model, options, report, workdir, files, scan, cache=No
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells. {model.describe_device()}")
     grid, native, cell_m = _grid(dataset, options, info, report)
-    source, band, scanned = _source(dataset, options, grid, native, workdir, scan, cache)
+    source, band, scanned = _source(dataset, options, grid, native, workdir, scan, cache, report)
     z_range, k_range = _ranges(info, options, scanned, cell_m, report)
     area = from_bounds(options.extent, grid)
     rotation, tiles = _lattice(info, options, azimuth, grid, area, report)

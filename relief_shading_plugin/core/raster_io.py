@@ -173,14 +173,17 @@ def scan_area(dataset, band_index, area):
     return float(z_min), float(z_max), missing
 
 
-def resampled(dataset, band_index, grid, workdir, pyramid=None):
+def resampled(dataset, band_index, grid, workdir, pyramid=None, metres=1.0):
     """The band resampled (cubic) onto `grid`, which covers the same extent in the same CRS, as a VRT:
     only the cells that are read get resampled, so a preview of a large DEM resamples its own cells
     (as GDAL's warp does them, four times faster, and a part as the whole). `pyramid`: the band with
-    overviews (ShadingCache.pyramid), whose level nearest the grid's cells GDAL reads."""
+    overviews (ShadingCache.pyramid), whose level nearest the grid's cells GDAL reads. `metres`: what
+    one of the DEM's values stands for (elevation_unit.py), by which the VRT scales its cells, not its
+    nodata."""
+    scaling = {"scaleParams": [[0, 1, 0, metres]]} if metres != 1 else {}
     return gdal.Translate(os.path.join(workdir, "resampled.vrt"), pyramid or dataset, format="VRT",
                           bandList=[1 if pyramid else band_index], width=grid.width, height=grid.height,
-                          resampleAlg="cubic", outputType=gdal.GDT_Float32)
+                          resampleAlg="cubic", outputType=gdal.GDT_Float32, **scaling)
 
 
 def shading_space(rows, cols, bands=1):
