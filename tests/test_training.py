@@ -22,12 +22,12 @@ from training.config import ROOT, Config
 from training.export import export
 from training.bands import bandpass
 from training.model import Shader, UNet, lambert, network
-from training.prepare import prepare, slope_degrees
+from training.pairs import TrainingSource, slope_degrees, training_range
+from training.prepare import gdaldem_hillshades, prepare, write_geotiff
 from training.loss import ShadingLoss
-from training.regions import TrainingSource
 from training.sampling import Sampler, window_sums
 from training.train import fit_detail_mix, main
-from training.validate import Validator, write_geotiff
+from training.validate import Validator
 
 SHARED = os.path.join(ROOT, "..", "shared")
 INTERLAKEN = os.path.join(SHARED, "data", "interlaken")
@@ -192,7 +192,7 @@ def test_a_coarse_unet_needs_one_level_less():
 
 
 def test_validation_figures_agree_with_the_yardstick(pair, tmp_path):
-    validator = Validator(pair, 50)
+    validator = Validator(pair, 50, gdaldem_hillshades(pair))
     shading = validator.hillshades["gdaldem-multidir"] * 0.8 + 0.1 * validator.manual   # any shading
     path = str(tmp_path / "strip.tif")
     write_geotiff(path, shading.astype(np.float32), validator.geotransform, validator.srs_wkt)
@@ -281,7 +281,7 @@ def tile_extents(sampler, pairs, size=256):
 @pytest.mark.parametrize("holdout", [None, 0, 1, 2])
 def test_training_tiles_never_touch_the_validation_region_or_a_held_out_fold(holdout):
     """Both DEM sources train west of E 2 635 000 only; a held-out fold is left out by whole input tiles."""
-    from training.regions import fold_region, training_pairs, training_range
+    from training.regions import fold_region, training_pairs
     cfg = Config(holdout=holdout)
     pairs, validation = training_pairs(cfg)
     sampler = Sampler(pairs, TileGeometry(256, 156), cfg, training_range([source.pair for source in pairs]))

@@ -20,7 +20,7 @@ def gaussian(sigma):
 
 def blur(image, sigma, same=True):
     """Gaussian blur; `same`: zero-padded to the input's size, else only the cells it fully sees."""
-    k = gaussian(sigma).to(image)
+    k = gaussian(sigma).to(image, non_blocking=True)   # a blocking copy to a GPU would wait for its queue
     pad = len(k) // 2 if same else 0
     return F.conv2d(F.conv2d(image, k.view(1, 1, 1, -1), padding=(0, pad)), k.view(1, 1, -1, 1), padding=(pad, 0))
 

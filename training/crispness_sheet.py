@@ -22,8 +22,7 @@ from osgeo import gdal
 
 from relief_shading_plugin.core import ShadeOptions, load_model, shade_dem
 from training.config import DHM25, ROOT, TERRAIN_TILES, Config
-from training.degrade import softened_copy
-from training.prepare import warp
+from training.prepare import softened_copy, warp
 
 gdal.UseExceptions()
 YARDSTICK = os.path.join(ROOT, "..", "shared", "eval", "interlaken_metrics.py")

@@ -2,16 +2,13 @@
 
 A network that only sees crisp DEMs learns to pass its input's softness on; shown the same manual
 relief from a softened DEM, it learns to draw crisp crests from soft input (the cure of blind
-super-resolution). `soften` makes a random softening of one training tile; `softened_copy` the
-fixed one the figures are read at (`gdalwarp -r average` to a coarser cell, then `-r cubic` back).
+super-resolution). `soften` makes a random softening of one training tile; training/prepare.py's
+`softened_copy` the fixed one the figures are read at.
 """
 from dataclasses import dataclass
 
 import numpy as np
-from osgeo import gdal
 from scipy import ndimage
-
-gdal.UseExceptions()
 
 
 @dataclass(frozen=True)
@@ -57,19 +54,3 @@ def soften(z, rng, cell_size, softening):
     if rng.random() < softening.rounded_rate:
         soft = np.round(soft)
     return soft.astype(z.dtype)
-
-
-def softened_copy(path, metres, out):
-    """The DEM at `path` area-averaged to `metres` cells and resampled cubic back to its own cells, written
-    to `out` (a GeoTIFF, or a /vsimem/ path): the fixed softening of the quality figures."""
-    source = gdal.Open(path)
-    _, cell, _, _, _, height = source.GetGeoTransform()
-    coarse = gdal.Warp("", source, format="MEM", xRes=metres, yRes=metres, resampleAlg="average")
-    gdal.Warp(out, coarse, xRes=cell, yRes=abs(height), resampleAlg="cubic",
-              outputBounds=bounds(source), creationOptions=["COMPRESS=DEFLATE", "TILED=YES"])
-    return out
-
-
-def bounds(dataset):
-    x0, dx, _, y0, _, dy = dataset.GetGeoTransform()
-    return x0, y0 + dy * dataset.RasterYSize, x0 + dx * dataset.RasterXSize, y0

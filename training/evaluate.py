@@ -13,7 +13,7 @@ from osgeo import gdal
 
 from relief_shading_plugin.core import ShadeOptions, load_model, shade_dem
 from training.config import Config
-from training.prepare import prepare, warp
+from training.prepare import gdaldem_hillshades, prepare, warp
 from training.validate import Validator
 
 
@@ -30,7 +30,7 @@ def main(argv=None):
     cfg = Config.load(args.config)
     model = load_model(args.model)
     pair = prepare(cfg.dem, cfg.relief, cfg.cell_size, cfg.validation_region, cfg.validation_region, 32)
-    validator = Validator(pair, model.info.tiles.border)
+    validator = Validator(pair, model.info.tiles.border, gdaldem_hillshades(pair))
     options = ShadeOptions(cell_size=model.info.cell_size_m, tile_size=args.tile_size, precision="float")
     result = shade_dem(args.dem or cfg.dem, args.shading, args.model, options)
     h, w = validator.manual.shape

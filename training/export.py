@@ -13,7 +13,6 @@ import warnings
 
 import onnx
 import torch
-from osgeo import osr
 
 from relief_shading_plugin.core.model import REQUIRED_METADATA
 from relief_shading_plugin.core.tiling import TileGeometry
@@ -21,11 +20,12 @@ from training.config import Config
 from training.model import Shader, network
 
 
-def crs_name(srs_wkt):
-    srs = osr.SpatialReference(wkt=srs_wkt)
-    srs.AutoIdentifyEPSG()
-    code = srs.GetAuthorityCode(None)
-    return f"EPSG:{code}" if code else srs.GetName()
+def crs_of(state):
+    """The CRS's name a checkpoint records; older checkpoints only hold its WKT, which GDAL names."""
+    if "crs" in state:
+        return state["crs"]
+    from training.prepare import crs_name   # GDAL: exporting a new checkpoint needs none
+    return crs_name(state["srs_wkt"])
 
 
 def architecture(cfg):
@@ -37,7 +37,7 @@ def architecture(cfg):
 
 
 def export(checkpoint_path, onnx_path, weights="ema_model"):
-    state = torch.load(checkpoint_path, weights_only=False)
+    state = torch.load(checkpoint_path, weights_only=False, map_location="cpu")   # a GPU run's too
     cfg = Config(**state["config"])
     geometry = TileGeometry(cfg.input_size, cfg.output_size)
     unet = network(cfg, state["z_range"])
@@ -61,7 +61,7 @@ def export(checkpoint_path, onnx_path, weights="ema_model"):
         "input_tile_size": cfg.input_size, "output_tile_size": cfg.output_size,
         "cell_size_m": f"{cfg.cell_size:g}", "light_azimuth": 315, "k_min": 0, "k_max": 1,
         "attribution": cfg.full_attribution, "license": cfg.license,
-        "training_region": f"{regions} ({crs_name(state['srs_wkt'])})",
+        "training_region": f"{regions} ({crs_of(state)})",
         "training_steps": state["step"], "width": cfg.channels[0],
         "channels": " ".join(map(str, cfg.channels)), "upsampling": cfg.upsampling,
         "lights": " ".join(map(str, cfg.lights)) if cfg.slope_features else "",

@@ -4,44 +4,20 @@ The grid is in the DEM's CRS at a chosen cell size, aligned to multiples of it, 
 train and validation regions. The DEM is resampled cubic, the relief averaged (the manual
 relief is finer than the training cells) and scaled to [0, 1]. Regions are bounding boxes
 (xmin, ymin, xmax, ymax) or WKT polygons in the DEM's CRS and become boolean masks.
-"""
-from dataclasses import dataclass
 
+All of training's GDAL is here (and in the sheets that read and write GeoTIFFs): the softened
+copies of a DEM, gdaldem's baselines and GeoTIFFs written too. What the training loop imports is
+GDAL-free, so that it runs from an arrays file (training/arrays.py) where GDAL is not installed.
+"""
 import numpy as np
 from osgeo import gdal, ogr, osr
-from scipy import ndimage
 
 from relief_shading_plugin.core.errors import ShadingError
+from training.pairs import Pair
+from training.validate import strip_window
 
 gdal.UseExceptions()
 NODATA = -9999.0
-
-
-@dataclass
-class Pair:
-    dem: np.ndarray          # float64 metres, NaN where the DEM has no data
-    relief: np.ndarray       # float64 in [0, 1], NaN where the relief has no data
-    masks: dict              # region name -> boolean mask on the grid
-    geotransform: tuple
-    srs_wkt: str
-    z_range: tuple           # min and max of the whole DEM file: the normalisation range
-
-    @property
-    def cell_size(self):
-        return self.geotransform[1]
-
-    def filled_dem(self):
-        """The DEM with holes filled by the nearest cell, so that every cell can be shaded."""
-        hole = np.isnan(self.dem)
-        if not hole.any():
-            return self.dem
-        index = ndimage.distance_transform_edt(hole, return_distances=False, return_indices=True)
-        return self.dem[tuple(index)]
-
-    def window(self, name):
-        """Row and column slices of the bounding box of a region's mask."""
-        rows, cols = np.nonzero(self.masks[name])
-        return slice(rows.min(), rows.max() + 1), slice(cols.min(), cols.max() + 1)
 
 
 def open_single_band(path, what):
@@ -150,10 +126,54 @@ def prepare(dem_path, relief_path, cell_size, train, validation=None, input_size
         relief /= 255.0
     masks = {name: mask_of(g, geotransform, dem.shape, srs.ExportToWkt()) for name, g in geometries.items()}
     z_min, z_max = dem_ds.GetRasterBand(1).ComputeRasterMinMax(False)
-    return Pair(dem, relief, masks, geotransform, srs.ExportToWkt(), (float(z_min), float(z_max)))
+    return Pair(dem, relief, masks, geotransform, srs.ExportToWkt(), crs_name(srs.ExportToWkt()),
+                (float(z_min), float(z_max)))
 
 
-def slope_degrees(dem, cell_size):
-    """Slope by central differences, as the yardstick computes it (NaN where the DEM has none)."""
-    gy, gx = np.gradient(dem, cell_size)
-    return np.degrees(np.arctan(np.hypot(gx, gy)))
+def crs_name(srs_wkt):
+    srs = osr.SpatialReference(wkt=srs_wkt)
+    srs.AutoIdentifyEPSG()
+    code = srs.GetAuthorityCode(None)
+    return f"EPSG:{code}" if code else srs.GetName()
+
+
+def softened_copy(path, metres, out):
+    """The DEM at `path` area-averaged to `metres` cells and resampled cubic back to its own cells, written
+    to `out` (a GeoTIFF, or a /vsimem/ path): the fixed softening of the quality figures (`gdalwarp -r
+    average` to a coarser cell, then `-r cubic` back; training/degrade.py has the random one)."""
+    source = gdal.Open(path)
+    _, cell, _, _, _, height = source.GetGeoTransform()
+    coarse = gdal.Warp("", source, format="MEM", xRes=metres, yRes=metres, resampleAlg="average")
+    gdal.Warp(out, coarse, xRes=cell, yRes=abs(height), resampleAlg="cubic",
+              outputBounds=bounds(source), creationOptions=["COMPRESS=DEFLATE", "TILED=YES"])
+    return out
+
+
+def bounds(dataset):
+    x0, dx, _, y0, _, dy = dataset.GetGeoTransform()
+    return x0, y0 + dy * dataset.RasterYSize, x0 + dx * dataset.RasterXSize, y0
+
+
+def mem_raster(array, geotransform, srs_wkt, nodata=None):
+    ds = gdal.GetDriverByName("MEM").Create("", array.shape[1], array.shape[0], 1, gdal.GDT_Float32)
+    ds.SetGeoTransform(geotransform)
+    ds.SetProjection(srs_wkt)
+    if nodata is not None:
+        ds.GetRasterBand(1).SetNoDataValue(nodata)
+    ds.GetRasterBand(1).WriteArray(array)
+    return ds
+
+
+def write_geotiff(path, array, geotransform, srs_wkt):
+    gdal.GetDriverByName("GTiff").CreateCopy(path, mem_raster(array, geotransform, srs_wkt), options=["COMPRESS=DEFLATE"])
+
+
+BASELINES = {"gdaldem": {}, "gdaldem-multidir": {"multiDirectional": True}, "gdaldem-igor": {"igor": True}}
+
+
+def gdaldem_hillshades(pair):
+    """gdaldem's 8-bit hillshades of a pair's validation strip, by BASELINES name: the figures' yardsticks."""
+    rows, cols, geotransform = strip_window(pair)
+    source = mem_raster(np.nan_to_num(pair.dem[rows, cols], nan=NODATA), geotransform, pair.srs_wkt, NODATA)
+    return {name: gdal.DEMProcessing("", source, "hillshade", format="MEM", computeEdges=True, **options).ReadAsArray()
+            for name, options in BASELINES.items()}

@@ -1,28 +1,11 @@
 """Where a run learns and where it is validated: the train regions of each DEM source, the yardstick
-strip or a held-out fold of the cross-validation, and the one normalisation range."""
+strip or a held-out fold of the cross-validation, read from the GeoTIFFs (GDAL)."""
 import os
-from typing import NamedTuple, Optional
-
-import numpy as np
 
 from relief_shading_plugin.core.errors import ShadingError
-from training.degrade import Softening, softened_copy
-from training.prepare import Pair, prepare, region_geometry
-
-
-class TrainingSource(NamedTuple):
-    """A DEM source's pair over its train region, the loss weight of its flat cells (< 2 degrees), and
-    the softening of its DEM tiles (None: learnt as they are)."""
-    pair: Pair
-    flat_weight: float = 1.0
-    softening: Optional[Softening] = None
-
-
-def training_range(pairs):
-    """The normalisation range: lowest and highest elevation of the train regions of all pairs
-    (never the validation region's), one range for every DEM source."""
-    values = np.concatenate([pair.dem[pair.masks["train"] & ~np.isnan(pair.dem)] for pair in pairs])
-    return float(values.min()), float(values.max())
+from training.degrade import Softening
+from training.pairs import PreparedData, TrainingSource
+from training.prepare import gdaldem_hillshades, prepare, region_geometry, softened_copy
 
 
 def fold_region(cfg, k):
@@ -75,3 +58,9 @@ def training_pairs(cfg):
     if not validation:
         raise ShadingError(f"No DEM source covers the validation region (DEM {cfg.dem}, fold {cfg.holdout}).")
     return pairs, validation
+
+
+def prepared_data(cfg):
+    """All a run of `cfg` reads, from its GeoTIFFs: what training/arrays.py writes into one file."""
+    sources, validation = training_pairs(cfg)
+    return PreparedData(sources, validation, {name: gdaldem_hillshades(pair) for name, pair in validation.items()})

@@ -5,7 +5,7 @@ import torch
 from relief_shading_plugin.core.errors import ShadingError
 from relief_shading_plugin.core.normalise import normalise_elevation
 from training.degrade import soften
-from training.prepare import slope_degrees
+from training.pairs import slope_degrees
 
 
 def window_sums(mask, size):
@@ -17,12 +17,12 @@ def window_sums(mask, size):
 class Sampler:
     """Random training tiles from one or more pairs, with the paper's augmentations plus transposition.
 
-    `sources` holds a TrainingSource (training/regions.py) per DEM source. A pair is drawn in
-    proportion to its tile positions, so every trained cell counts alike.
+    `sources` holds a TrainingSource (training/pairs.py) per DEM source. A pair is drawn in
+    proportion to its tile positions, so every trained cell counts alike. Batches come on `device`.
     """
 
-    def __init__(self, sources, geometry, cfg, z_range):
-        self.geometry, self.cfg, self.z_range = geometry, cfg, z_range
+    def __init__(self, sources, geometry, cfg, z_range, device="cpu"):
+        self.geometry, self.cfg, self.z_range, self.device = geometry, cfg, z_range, device
         self.sources = [self._source(*source) for source in sources]
         counts = np.array([len(source["positions"]) for source in self.sources], float)
         self.share = counts / counts.sum()
@@ -78,4 +78,5 @@ class Sampler:
 
     def batch(self, rng):
         tiles = zip(*(self.tile(rng) for _ in range(self.cfg.batch_size)))
-        return tuple(torch.from_numpy(np.stack(t)[:, None].copy()) for t in tiles)
+        # non-blocking: the GPU goes on with the last step while this batch is copied
+        return tuple(torch.from_numpy(np.stack(t)[:, None].copy()).to(self.device, non_blocking=True) for t in tiles)

@@ -2,6 +2,7 @@
 
     python -m training.train [--config FILE] [--steps N] [--out DIR] [--resume]
                              [--dem DEM --relief RELIEF --train-bbox XMIN YMIN XMAX YMAX --val-bbox ...]
+                             [--arrays FILE] [--device cuda [--bf16]]
     python -m training.train --smoke --out DIR      # a few steps on a small crop, then export
 
 An "epoch" with random crops is the number of steps whose output tiles would cover the train
@@ -26,13 +27,13 @@ from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from relief_shading_plugin.core.errors import ShadingError
 from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.tiling import TileGeometry
+from training.arrays import training_data
 from training.config import ROOT, Config
 from training.export import export
 from training.loss import ShadingLoss
 from training.bands import DETAIL_REACH, bandpass
 from training.model import Shader, network
-from training.prepare import slope_degrees
-from training.regions import training_pairs, training_range
+from training.pairs import slope_degrees, training_range
 from training.sampling import Sampler
 from training.validate import Validator
 
@@ -101,9 +102,10 @@ def recalibrate_batchnorm(unet, sampler, rng, batches=16):
 
 
 def run_network(unet, border):
+    device = next(unet.parameters()).device
     def run(batch):
         with torch.no_grad():
-            return Shader(unet, border).eval()(torch.from_numpy(batch)).numpy()
+            return Shader(unet, border).eval()(torch.from_numpy(batch).to(device)).cpu().numpy()
     return run
 
 
@@ -114,14 +116,15 @@ def validate(validators, unet, border):
     return {**mean, "by_region": by_region}
 
 
-def data(cfg, geometry, log):
-    """The sampler of training tiles, the validators and the normalisation range of a configuration."""
-    sources, validation_pairs = training_pairs(cfg)
+def data(cfg, geometry, log, arrays, device):
+    """The sampler of training tiles (on `device`), the validators and the normalisation range of a
+    configuration, read from the arrays file `arrays` or else from its GeoTIFFs."""
+    sources, validation_pairs, hillshades = training_data(cfg, arrays)
     z_range = training_range([source.pair for source in sources])
     for pair in [source.pair for source in sources] + list(validation_pairs.values()):
         pair.z_range = z_range
-    sampler = Sampler(sources, geometry, cfg, z_range)
-    validators = {name: Validator(pair, geometry.border) for name, pair in validation_pairs.items()}
+    sampler = Sampler(sources, geometry, cfg, z_range, device)
+    validators = {name: Validator(pair, geometry.border, hillshades[name]) for name, pair in validation_pairs.items()}
     trained_cells = sum(source.pair.masks["train"].sum() for source in sources)
     steps_per_epoch = math.ceil(trained_cells / (cfg.output_size ** 2 * cfg.batch_size))
     print(f"{len(sources)} DEM sources, tile positions {[len(s['positions']) for s in sampler.sources]}, "
@@ -150,14 +153,28 @@ def validation_pass(done, cfg, out, ema, sampler, validators, border, history, l
     plot_history(history, os.path.join(out, "loss.png"))
 
 
-def train(cfg, out, resume=False, log=sys.stderr):
+def training_device(name):
+    """The torch device `name` ("cpu" or "cuda"); on a GPU with TF32 convolutions and matrix products."""
+    if name == "cuda" and not torch.cuda.is_available():
+        raise ShadingError(f"--device cuda needs a CUDA GPU, and torch {torch.__version__} finds none here "
+                           "(torch.cuda.is_available() is false); train on the CPU with --device cpu.")
+    if name == "cuda":
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")   # deterministic cuBLAS, before it starts
+        torch.backends.cuda.matmul.allow_tf32 = torch.backends.cudnn.allow_tf32 = True
+    return torch.device(name)
+
+
+def train(cfg, out, resume=False, log=sys.stderr, arrays=None, device="cpu", bf16=False):
+    """Train `cfg` into the run folder `out`, from the arrays file `arrays` or else from the GeoTIFFs;
+    `bf16`: the network's forward pass autocast to bfloat16 (its loss stays float32)."""
+    device = training_device(device)
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     torch.use_deterministic_algorithms(True, warn_only=True)   # same seed and threads, same model
     rng = np.random.default_rng(cfg.seed)
     os.makedirs(out, exist_ok=True)
     geometry = TileGeometry(cfg.input_size, cfg.output_size)
-    sampler, validators, z_range, steps_per_epoch, pairs = data(cfg, geometry, log)
+    sampler, validators, z_range, steps_per_epoch, pairs = data(cfg, geometry, log, arrays, device)
     shading_loss = ShadingLoss(geometry, cfg.detail_weight, cfg.energy_weight, cfg.loss_norm)
 
     model = network(cfg, z_range)
@@ -166,6 +183,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
             weights = fit_detail_mix(model, pairs, z_range)
             print(f"light mix fitted on the train regions: {weights.round(3)}", file=log)
         model.mix.requires_grad_(cfg.train_mix)
+    model.to(device)
     # weights only: averaged BatchNorm statistics do not fit averaged weights (r_relief fell to 0.1)
     ema = AveragedModel(model, multi_avg_fn=get_ema_multi_avg_fn(cfg.ema_decay), use_buffers=False)
     optimiser = torch.optim.AdamW(model.parameters(), lr=cfg.lr, betas=(0.9, 0.999), eps=1e-8,
@@ -173,7 +191,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
     history, start, train_seconds = {"loss": [], "validation": []}, 0, 0.0
     checkpoint_path = os.path.join(out, "checkpoint.pt")
     if resume:
-        state = torch.load(checkpoint_path, weights_only=False)
+        state = torch.load(checkpoint_path, weights_only=False, map_location=device)
         model.load_state_dict(state["model"])
         ema.load_state_dict(state["ema"])
         optimiser.load_state_dict(state["optimiser"])
@@ -181,7 +199,7 @@ def train(cfg, out, resume=False, log=sys.stderr):
         rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         print(f"resumed at step {start}", file=log)
-    seconds_before = train_seconds
+    seconds_before, losses = train_seconds, []
 
     for step in range(start, cfg.steps):
         t0 = time.time()
@@ -189,28 +207,35 @@ def train(cfg, out, resume=False, log=sys.stderr):
         for group in optimiser.param_groups:
             group["lr"] = learning_rate(cfg, step)
         x, y, w = sampler.batch(rng)
-        loss = shading_loss(model(x), y, w)
+        with torch.autocast(device.type, torch.bfloat16, enabled=bf16):
+            shading = model(x)
+        loss = shading_loss(shading.float(), y, w)
         optimiser.zero_grad(set_to_none=True)
         loss.backward()
         optimiser.step()
         ema.update_parameters(model)
-        history["loss"].append(loss.item())
-        train_seconds += time.time() - t0
+        losses.append(loss.detach())
         done = step + 1
-        if done % 10 == 0 or done == cfg.steps:
+        logged, validated = done % 10 == 0 or done == cfg.steps, done % cfg.validate_every == 0 or done == cfg.steps
+        if logged or validated:   # read back only then: a GPU runs steps ahead of this loop
+            history["loss"] += torch.stack(losses).tolist()
+            losses.clear()
+        train_seconds += time.time() - t0
+        if logged:
             rate = (done - start) / max(train_seconds - seconds_before, 1e-9)
             left = (cfg.steps - done) / rate
             print(f"step {done}/{cfg.steps} epoch {done // steps_per_epoch} loss {np.mean(history['loss'][-10:]):.5f} "
                   f"lr {learning_rate(cfg, step):.2e} {rate:.2f} steps/s, {left / 60:.1f} min left", file=log, flush=True)
-        if done % cfg.validate_every == 0 or done == cfg.steps:
+        if validated:
             validation_pass(done, cfg, out, ema, sampler, validators, geometry.border, history, log)
             save_checkpoint(checkpoint_path, {
                 "model": model.state_dict(), "ema": ema.state_dict(), "ema_model": ema.module.state_dict(),
                 "optimiser": optimiser.state_dict(), "history": history, "step": done, "train_seconds": train_seconds,
                 "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "config": cfg.to_dict(),
-                "z_range": z_range, "srs_wkt": pairs[0].srs_wkt})
+                "z_range": z_range, "srs_wkt": pairs[0].srs_wkt, "crs": pairs[0].crs})
     summary = {"steps": cfg.steps, "seed": cfg.seed, "threads": cfg.threads, "holdout": cfg.holdout,
-               "torch": torch.__version__, "train_seconds": round(train_seconds, 1),
+               "torch": torch.__version__, "bf16": bf16,
+               "device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu", "train_seconds": round(train_seconds, 1),
                "steps_per_second": round(cfg.steps / train_seconds, 3) if train_seconds else None,
                "final": history["validation"][-1] if history["validation"] else None,
                "validation": history["validation"],
@@ -237,6 +262,9 @@ def main(argv=None):
     p.add_argument("--export", help="ONNX file to write at the end (default OUT/NAME.onnx)")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument("--smoke", action="store_true", help="a few steps on a small crop with a tiny width")
+    p.add_argument("--arrays", help="train from this file of training/arrays.py (no GDAL needed), not the GeoTIFFs")
+    p.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where to train (default: cpu)")
+    p.add_argument("--bf16", action="store_true", help="autocast the forward pass to bfloat16 (the loss stays float32)")
     args = p.parse_args(argv)
     config = args.config or (os.path.join(ROOT, "training", "configs", "smoke.json") if args.smoke else None)
     sources = [{"dem": args.dem, "train_region": args.train_bbox}] if args.dem and args.train_bbox else None
@@ -247,7 +275,7 @@ def main(argv=None):
                       seed=args.seed, holdout=args.holdout)
     out = args.out or os.path.join(ROOT, "training", "runs", cfg.name)
     try:
-        checkpoint = train(cfg, out, args.resume)
+        checkpoint = train(cfg, out, args.resume, arrays=args.arrays, device=args.device, bf16=args.bf16)
         onnx_path = args.export or os.path.join(out, cfg.name + ".onnx")
         export(checkpoint, onnx_path)
     except ShadingError as e:

@@ -6,16 +6,13 @@ import numpy as np
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-from osgeo import gdal
 from scipy.ndimage import gaussian_filter
 from skimage.metrics import structural_similarity
 
 from relief_shading_plugin.core.normalise import normalise_elevation
 from relief_shading_plugin.core.sampling import sample_axes
 from relief_shading_plugin.core.tiling import SIZE_MULTIPLE
-from training.prepare import NODATA, slope_degrees
-
-BASELINES = {"gdaldem": {}, "gdaldem-multidir": {"multiDirectional": True}, "gdaldem-igor": {"igor": True}}
+from training.pairs import slope_degrees
 
 
 def figures(shading, manual, slope):
@@ -34,18 +31,11 @@ def figures(shading, manual, slope):
     }
 
 
-def mem_raster(array, geotransform, srs_wkt, nodata=None):
-    ds = gdal.GetDriverByName("MEM").Create("", array.shape[1], array.shape[0], 1, gdal.GDT_Float32)
-    ds.SetGeoTransform(geotransform)
-    ds.SetProjection(srs_wkt)
-    if nodata is not None:
-        ds.GetRasterBand(1).SetNoDataValue(nodata)
-    ds.GetRasterBand(1).WriteArray(array)
-    return ds
-
-
-def write_geotiff(path, array, geotransform, srs_wkt):
-    gdal.GetDriverByName("GTiff").CreateCopy(path, mem_raster(array, geotransform, srs_wkt), options=["COMPRESS=DEFLATE"])
+def strip_window(pair):
+    """Rows, columns and geotransform of a pair's validation strip."""
+    rows, cols = pair.window("validation")
+    gt = pair.geotransform
+    return rows, cols, (gt[0] + cols.start * gt[1], gt[1], 0.0, gt[3] + rows.start * gt[5], 0.0, gt[5])
 
 
 def padded_input(dem, z_range, border):
@@ -59,22 +49,17 @@ def padded_input(dem, z_range, border):
 
 
 class Validator:
-    """Shades the whole prepared grid in one window and scores the validation strip."""
+    """Shades the whole prepared grid in one window and scores the validation strip beside gdaldem's
+    `hillshades` of it (8-bit, by name: training/prepare.py's gdaldem_hillshades)."""
 
-    def __init__(self, pair, border):
-        self.rows, self.cols = pair.window("validation")
-        dem = pair.dem[self.rows, self.cols]
+    def __init__(self, pair, border, hillshades):
+        self.rows, self.cols, self.geotransform = strip_window(pair)
         self.manual = np.nan_to_num(pair.relief[self.rows, self.cols], nan=0.0)
-        self.slope = slope_degrees(dem, pair.cell_size)
-        gt = pair.geotransform
-        self.geotransform = (gt[0] + self.cols.start * gt[1], gt[1], 0.0, gt[3] + self.rows.start * gt[5], 0.0, gt[5])
+        self.slope = slope_degrees(pair.dem[self.rows, self.cols], pair.cell_size)
         self.srs_wkt = pair.srs_wkt
         self.network_input, self.grid_shape = padded_input(pair.filled_dem(), pair.z_range, border)
         self.border = border
-        source = mem_raster(np.nan_to_num(dem, nan=NODATA), self.geotransform, self.srs_wkt, NODATA)
-        self.hillshades = {name: gdal.DEMProcessing("", source, "hillshade", format="MEM", computeEdges=True,
-                                                    **options).ReadAsArray().astype(np.float64) / 255.0
-                           for name, options in BASELINES.items()}
+        self.hillshades = {name: shading.astype(np.float64) / 255.0 for name, shading in hillshades.items()}
         self.baselines = {name: figures(hs, self.manual, self.slope) for name, hs in self.hillshades.items()}
 
     def strip(self, run_network):
