@@ -8,7 +8,7 @@ from osgeo import gdal
 
 from command_line import bad, cli
 from qgis_run import shade as shade_from_the_shell
-from rasters import crop_dem, read
+from rasters import INTERLAKEN, crop_dem, read
 from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
 from relief_shading_plugin.core.elevation_unit import US_SURVEY_FOOT, unit_named
 from shading import NETWORK, shade_dem_and_read
@@ -42,14 +42,14 @@ def metres_shading(in_metres, tmp_path_factory):
     return shade_dem_and_read(in_metres, NETWORK, tmp_path_factory.mktemp("metres"))._replace(dataset=None)
 
 
-def in_feet(in_metres, path, unit="ftUS", vertical_crs=None):
-    """The DEM with its elevations in US survey feet and its band's unit `unit`; with `vertical_crs` (a
-    compound CRS), a VRT of it in that CRS, which keeps the band's unit empty (a GeoTIFF fills it in from
-    the vertical CRS)."""
+def in_feet(in_metres, path, unit="ftUS", vertical_crs=None, foot=US_SURVEY_FOOT):
+    """The DEM with its elevations in feet of `foot` metres and its band's unit `unit`; with `vertical_crs`
+    (a compound CRS), a VRT of it in that CRS, which keeps the band's unit empty (a GeoTIFF fills it in
+    from the vertical CRS)."""
     copy = gdal.GetDriverByName("GTiff").CreateCopy(str(path), gdal.Open(in_metres))
     band = copy.GetRasterBand(1)
     elevations = band.ReadAsArray()
-    elevations[elevations != NODATA] /= US_SURVEY_FOOT
+    elevations[elevations != NODATA] /= foot
     band.WriteArray(elevations)
     band.SetUnitType(unit)
     copy = None
@@ -76,6 +76,16 @@ def test_a_dem_that_names_its_unit_shades_as_in_metres(in_metres, metres_shading
     converted = [line for line in shading.report.infos if line.startswith("Elevations in")]
     assert converted and converted[0].startswith(f"Elevations in {said}, converted to metres: ")
     assert shading.result.z_range == pytest.approx(metres_shading.result.z_range, rel=1e-5)   # metres, as the K range
+
+
+def test_water_levels_are_metres(lakes, tmp_path):
+    """Lake Thun and Lake Brienz on the Interlaken DEM in international feet: the same levels and shading."""
+    metres = shade_dem_and_read(INTERLAKEN, NETWORK, tmp_path, "metres", water=lakes)
+    feet = in_feet(INTERLAKEN, tmp_path / "interlaken_ft.tif", "ft", foot=0.3048)
+    shading = shade_dem_and_read(feet, NETWORK, tmp_path, "feet", water=lakes)
+    levels = [[line for line in run.report.infos if line.startswith("Water: ")] for run in (metres, shading)]
+    assert levels[0] and levels[0] == levels[1] and "level (555." in levels[0][0]   # metres, not 1824 ft
+    assert_as_in_metres(shading.levels, metres)
 
 
 @pytest.mark.parametrize("unit", ["", "m", "furlong"], ids=["none", "wrong", "unknown"])
