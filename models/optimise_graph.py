@@ -255,6 +255,7 @@ def optimised(model):
 def real_tiles(model, count=3, dems=os.path.join(ROOT, "..", "shared", "data", "dems")):
     """Network inputs cut from the real DEMs: elevations normalised to k 0-1 over each DEM's range."""
     from osgeo import gdal
+    gdal.UseExceptions()
     size = int({p.key: p.value for p in model.metadata_props}["input_tile_size"]) * 2
     for path in sorted(glob.glob(os.path.join(dems, "*.tif")))[:count]:
         z = gdal.Open(path).ReadAsArray().astype(np.float64)

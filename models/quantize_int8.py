@@ -21,6 +21,8 @@ from osgeo import gdal
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from relief_shading_plugin.core import ShadingError, load_model, normalise_elevation  # noqa: E402
 
+gdal.UseExceptions()
+
 DEMS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "dems")
 TILES_PER_DEM = 6
 MAX_DIFFERENCE = 2.0   # mean grey levels (of 255) between the int8 and the float shading

@@ -13,10 +13,11 @@ import time
 from osgeo import gdal
 
 from relief_shading_plugin.core import (DEFAULT_MODEL, PARAMETERS, SHELL, Report, ShadeOptions, ShadingError,
-                                        choose_model, gdal_exceptions, naming, plan_run, shade_dem,
-                                        disk_space_checked, shipped_models)
+                                        choose_model, disk_space_checked, naming, plan_run, shade_dem, shipped_models)
 
 from .cog import assemble, mosaic, write_here
+
+gdal.UseExceptions()
 
 PROG = "neural-hillshade"
 BAD_INPUT, FAILED, CANCELLED = 2, 1, 130
@@ -218,26 +219,25 @@ def shade_to_cog(args, report):
     dem, model = _path(args.input), _model(args, report)   # the same paths on every worker
     folder = _run_folder(output)
     try:
-        with gdal_exceptions():
-            if args.workers or args.scheduler:
-                from .cluster import ClusterRun   # dask only where a cluster is asked for
-                with ClusterRun(args.block_size, report, args.device, args.workers, args.scheduler) as run:
-                    plan = plan_run(dem, output, model, _options(args), report, folder, scan=run.scan,
-                                    made_of_shading=(COG_ON_A_CLUSTER,))
-                    cog = (folder, COG_ON_A_CLUSTER, plan.area.size)
-                    with _cog_space(*cog):   # the squares of the COG are tasks beside the blocks
-                        blocks, made = run.shade_blocks(plan, folder)
-                reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
-                parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
-                write = functools.partial(assemble, reference, parts, made)
-            else:
-                shading = shade_dem(dem, output, model, _options(args), report, folder, made_of_shading=(COG_HERE,)).path
-                cog, write = (folder, COG_HERE, _cells(shading)), functools.partial(write_here, shading)
-            report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews), its tiles copied as "
-                        "they were shaded.")
-            writing = time.perf_counter()
-            with _cog_space(*cog):
-                write(output, folder, report.progress)
+        if args.workers or args.scheduler:
+            from .cluster import ClusterRun   # dask only where a cluster is asked for
+            with ClusterRun(args.block_size, report, args.device, args.workers, args.scheduler) as run:
+                plan = plan_run(dem, output, model, _options(args), report, folder, scan=run.scan,
+                                made_of_shading=(COG_ON_A_CLUSTER,))
+                cog = (folder, COG_ON_A_CLUSTER, plan.area.size)
+                with _cog_space(*cog):   # the squares of the COG are tasks beside the blocks
+                    blocks, made = run.shade_blocks(plan, folder)
+            reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
+            parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
+            write = functools.partial(assemble, reference, parts, made)
+        else:
+            shading = shade_dem(dem, output, model, _options(args), report, folder, made_of_shading=(COG_HERE,)).path
+            cog, write = (folder, COG_HERE, _cells(shading)), functools.partial(write_here, shading)
+        report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews), its tiles copied as "
+                    "they were shaded.")
+        writing = time.perf_counter()
+        with _cog_space(*cog):
+            write(output, folder, report.progress)
     finally:
         _remove(folder)
     report.info(f"Done in {time.perf_counter() - started:.1f} s, the Cloud-Optimized GeoTIFF in "

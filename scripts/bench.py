@@ -33,6 +33,9 @@ sys.path.insert(0, ROOT)
 from relief_shading_plugin.core import group  # noqa: E402
 from relief_shading_plugin.core.model import INT8_SUFFIX, shipped_models  # noqa: E402
 
+gdal.UseExceptions()
+osr.UseExceptions()
+
 OUT = os.path.join(ROOT, "out", "bench")
 SOURCE = os.path.join(ROOT, "..", "shared", "data", "dems", "gabon_tropical_hills_3arcsec.tif")
 CELL = 20.0   # metres: the terrain of 1201 x 1201 3" cells stretched to the bench size

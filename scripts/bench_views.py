@@ -20,6 +20,8 @@ from bench import OUT, SOURCE, bench_dem, view_bench_options
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from relief_shading_plugin.core import ShadeOptions, ShadingCache, shade_dem, shipped_models  # noqa: E402
 
+gdal.UseExceptions()
+
 CANVAS = (1000, 700)   # pixels: columns, rows
 ZOOMS = (1, 2.5, 5)    # the canvas's cells, in the DEM's
 KATTEGAT = os.path.join(os.path.dirname(SOURCE), "kattegat_coast_lowland_3arcsec.tif")

@@ -33,6 +33,8 @@ import relief_shading_plugin.core.public as public  # noqa: E402
 from relief_shading_plugin.core import model, window_loop, raster_io, tone  # noqa: E402
 from relief_shading_plugin.core.normalise import normalise_elevation  # noqa: E402
 
+gdal.UseExceptions()
+
 
 def part_of(name, op, dims, size):
     """The part of the graph (README, Speed) a node of a size x size tile belongs to."""

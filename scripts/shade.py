@@ -19,6 +19,9 @@ import matplotlib.pyplot as plt  # noqa: E402 (after choosing the backend)
 
 from qgis_run import ROOT, shade  # noqa: E402
 
+gdal.UseExceptions()
+osr.UseExceptions()
+
 OUT = os.path.join(ROOT, "out")
 SAMPLE = "/usr/share/matplotlib/mpl-data/sample_data/jacksboro_fault_dem.npz"
 

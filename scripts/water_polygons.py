@@ -7,6 +7,9 @@ import numpy as np
 from osgeo import gdal, ogr
 from scipy import ndimage
 
+gdal.UseExceptions()
+ogr.UseExceptions()
+
 INTERLAKEN_LAKES = {"below": 566.0, "min_cells": 400}    # Lake Thun (558 m) and Lake Brienz (564 m)
 KATTEGAT_SEA = {"below": 0.5, "min_cells": 400}
 

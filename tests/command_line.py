@@ -7,6 +7,8 @@ import numpy as np
 from osgeo import gdal
 from osgeo_utils.samples.validate_cloud_optimized_geotiff import validate
 
+gdal.UseExceptions()
+
 COMMAND = os.path.join(os.path.dirname(sys.executable), "neural-hillshade")
 
 

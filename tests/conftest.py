@@ -12,6 +12,8 @@ from onnx_graphs import identity_crop, lambert_model, save
 from rasters import INTERLAKEN, ROOT, crop_dem, dem
 from scripts.water_polygons import INTERLAKEN_LAKES, water_polygons
 
+gdal.UseExceptions()
+
 os.environ.setdefault("PROJ_DATA", "/usr/share/proj")
 # a run started in the background (nohup, some CI runners) inherits SIGINT ignored, and so would every
 # command a test starts: the Ctrl-C tests need it to reach them

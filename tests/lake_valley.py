@@ -5,6 +5,9 @@ from osgeo import ogr, osr
 
 from rasters import write_dem
 
+ogr.UseExceptions()
+osr.UseExceptions()
+
 CELL = 30.0   # metres, the side of a cell
 LAKE = (slice(40, 80), slice(40, 80))   # rows and columns of the lake
 

@@ -6,6 +6,7 @@ import pytest
 from osgeo import gdal, osr
 
 gdal.UseExceptions()
+osr.UseExceptions()
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # the shared data beside the checkout; elsewhere for a copy of the tree (make mutants runs one in mutants/)
 SHARED = os.environ.get("NEURAL_HILLSHADE_SHARED", os.path.join(ROOT, "..", "shared"))

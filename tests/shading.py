@@ -10,6 +10,8 @@ from recorder import Recorder
 from relief_shading_plugin.core import ShadeOptions, ShadeResult, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 
+gdal.UseExceptions()
+
 LAMBERT = "models/analytic_lambert.onnx"   # Lambert's law, exact and fast
 NETWORK = shipped_models()["neural_swisstopo_smr100"]   # the shipped network
 BLACK, WHITE = 1, 255   # shading 0 and 1 as grey levels (0 is nodata)

@@ -213,6 +213,7 @@ def test_output_never_replaces_the_input(san_gabriel, tmp_path, spelling):
 def test_output_never_replaces_a_file_of_a_vrt(san_gabriel, tmp_path):
     """A VRT's source raster is part of the input too (a copy: never aim a test's output at shared data)."""
     from osgeo import gdal
+    gdal.UseExceptions()
     source, vrt = tmp_path / "dem.tif", str(tmp_path / "dem.vrt")
     source.write_bytes(open(san_gabriel, "rb").read())
     before = source.read_bytes()

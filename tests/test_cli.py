@@ -13,6 +13,8 @@ from rasters import crop_dem, end_of_tiles, read, tiled_copy
 from relief_shading_plugin.core import ShadeOptions, shade_dem
 from shading import LAMBERT
 
+gdal.UseExceptions()
+
 
 def test_help_speaks_of_the_map():
     done = cli("--help")

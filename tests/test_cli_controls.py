@@ -10,6 +10,10 @@ from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import GPU_PROVIDERS, model_for_map_scale, shipped_models
 from shading import LAMBERT
 
+gdal.UseExceptions()
+ogr.UseExceptions()
+osr.UseExceptions()
+
 NETWORK = "models/neural_swisstopo_smr100.onnx"
 
 

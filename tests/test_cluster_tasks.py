@@ -25,6 +25,9 @@ from relief_shading_plugin.core.grid import Grid
 from relief_shading_plugin.core.raster_io import ShadingWriter
 from relief_shading_plugin.core.windows import window_grid
 
+gdal.UseExceptions()
+osr.UseExceptions()
+
 LAMBERT = os.path.join(ROOT, "models", "analytic_lambert.onnx")
 OPTIONS = ShadeOptions(tile_size=256)   # the analytic model's smallest tiles: a block shades in a fraction of a second
 BLOCK = 128

@@ -8,6 +8,9 @@ from osgeo_utils.samples.validate_cloud_optimized_geotiff import validate
 from neural_hillshade_cli import cog, tiff
 from relief_shading_plugin.core import Window
 
+gdal.UseExceptions()
+osr.UseExceptions()
+
 CORE_WRITER = ["TILED=YES", "COMPRESS=DEFLATE", "ZLEVEL=1", "PREDICTOR=2"]   # raster_io.ShadingWriter's
 
 

@@ -19,6 +19,8 @@ from relief_shading_plugin.core.scale import cell_size_for_scale
 from relief_shading_plugin.core.slope import horn_gradients
 from shading import BLACK, NETWORK, WHITE, shade_dem_and_read
 
+gdal.UseExceptions()
+
 TONES = {"aerial_perspective": 0.6, "contrast": 1.5, "brightness": 0.4, "flat_detail": 1.0}
 # the README's figures, stated here rather than taken from the code under test
 FLAT_GREY = (1 + 254 * 0.77, 1 + 254 * 0.80)   # "the network's grey of flat land ... 0.77 - 0.80", as grey levels

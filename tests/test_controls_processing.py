@@ -23,6 +23,10 @@ from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.water import memory_vectors
 from relief_shading_plugin.shade_algorithm import POLYGONS
 
+gdal.UseExceptions()
+ogr.UseExceptions()
+osr.UseExceptions()
+
 OPTIONAL = (Qgis.ProcessingParameterFlag.Optional if hasattr(Qgis, "ProcessingParameterFlag")
             else QgsProcessingParameterDefinition.Flag.FlagOptional)
 ADVANCED_FLAG = (Qgis.ProcessingParameterFlag.Advanced if hasattr(Qgis, "ProcessingParameterFlag")

@@ -14,6 +14,10 @@ from relief_shading_plugin.core.model import load_model
 from scripts.water_polygons import KATTEGAT_SEA, water_polygons
 from shading import BLACK, NETWORK, WHITE, shade_dem_and_read
 
+gdal.UseExceptions()
+ogr.UseExceptions()
+osr.UseExceptions()
+
 BORDER = load_model(NETWORK).info.tiles.border
 INTERLAKEN_WATER = 198   # the README: "the water's tone has std 0 (one grey level, 198)"
 

@@ -21,6 +21,8 @@ from dask_cluster import Cluster
 from relief_shading_plugin.core import Report, ShadeOptions, lattice_blocks, plan_run, shade_dem
 from shading import LAMBERT
 
+gdal.UseExceptions()
+
 NETWORK = "models/neural_swisstopo_smr100.onnx"
 
 

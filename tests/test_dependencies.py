@@ -18,6 +18,8 @@ from rasters import dem
 from relief_shading_plugin import dependencies
 from system_python import SYSTEM_PYTHON, pip_reaches_the_registry, system_python_lacks_onnxruntime
 
+gdal.UseExceptions()
+
 ZIP = os.path.join(ROOT, "dist", "neural_hillshade.zip")
 
 

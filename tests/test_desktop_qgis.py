@@ -13,6 +13,8 @@ from osgeo import gdal
 from gui.run_desktop_qgis import ZIP, run_desktop_qgis
 from system_python import pip_reaches_the_registry
 
+gdal.UseExceptions()
+
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(shutil.which("xvfb-run") is None,
                                  reason="xvfb-run is not installed (make setup installs xvfb and xauth)")]

@@ -135,6 +135,7 @@ def test_a_temporary_file_that_fills_the_disk_gets_the_same_line(small_dem, tmp_
     """The DEM's copy with its holes filled, in the hidden run folder of the command line: the line names
     the folder that holds it."""
     from osgeo import gdal
+    gdal.UseExceptions()
     holes = gdal.Open(small_dem, gdal.GA_Update)
     holes.GetRasterBand(1).SetNoDataValue(float(holes.ReadAsArray()[0, 0]))
     holes = None

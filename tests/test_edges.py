@@ -9,6 +9,8 @@ from relief_shading_plugin.core import shade_dem
 from relief_shading_plugin.core.model import DEFAULT_MODEL, shipped_models
 from seams import DEMS, edge_ring
 
+gdal.UseExceptions()
+
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["san_gabriel_mountains_30m", "mongon_desert_hills_30m"])

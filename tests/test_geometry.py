@@ -7,6 +7,8 @@ from onnx_graphs import lambert_model, save
 from rasters import crop_dem, read
 from shading import shade_dem_and_read
 
+gdal.UseExceptions()
+
 
 @pytest.fixture(scope="module")
 def mountains(san_gabriel, tmp_path_factory):

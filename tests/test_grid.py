@@ -9,6 +9,8 @@ from rasters import bounds, dem
 from relief_shading_plugin.core.grid import ground_cells
 from shading import LAMBERT, shade_dem_and_read
 
+gdal.UseExceptions()
+
 
 def test_geographic_cells_are_measured_on_the_ellipsoid():
     cells = ground_cells(gdal.Open(dem("dallas_flat_lowland_3arcsec")))

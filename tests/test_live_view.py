@@ -15,6 +15,8 @@ from osgeo import gdal
 from gui.run_desktop_qgis import ZIP
 from gui.run_live_view import run_live_view
 
+gdal.UseExceptions()
+
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(shutil.which("xvfb-run") is None,
                                  reason="xvfb-run is not installed (make setup installs xvfb and xauth)")]

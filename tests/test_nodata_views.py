@@ -21,6 +21,8 @@ from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.raster_io import PlannedElevations, resampled, scan_area
 from relief_shading_plugin.core.windows import Window
 
+gdal.UseExceptions()
+
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
 
 

@@ -19,6 +19,8 @@ from relief_shading_plugin.core import PARAMETERS, ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.shade_algorithm import ShadeAlgorithm
 
+gdal.UseExceptions()
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 NAMES = ["INPUT", "BAND", "Z_FACTOR", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE",
          "MAP_SCALE", "AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL", "WATER", "WATER_NODATA", "EXTENT",

@@ -8,6 +8,8 @@ from osgeo import gdal
 from qgis_run import qgis_process, shade
 from rasters import bounds, dem
 
+gdal.UseExceptions()
+
 
 @pytest.mark.parametrize("name", ["san_gabriel_mountains_30m", "dallas_flat_lowland_3arcsec",
                                   "maunga_whau_tiny_nocrs_10m"])

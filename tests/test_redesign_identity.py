@@ -22,6 +22,10 @@ from osgeo import gdal, ogr, osr
 from qgis_run import shade as qgis_shade
 from rasters import DEMS, ROOT
 
+gdal.UseExceptions()
+ogr.UseExceptions()
+osr.UseExceptions()
+
 BASE = "6838072"   # the last commit that changed pixels on purpose: an extent's tiles in rows and columns
 CROP = 300
 NETWORK = os.path.join(ROOT, "models", "neural_swisstopo_smr100.onnx")

@@ -12,6 +12,8 @@ from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import DEFAULT_MODEL, shipped_models
 from seams import KATTEGAT, on_grid_of, sea_seams
 
+gdal.UseExceptions()
+
 
 @pytest.mark.slow
 @pytest.mark.parametrize("contrast, most", [(None, 0.25), (3.0, 0.5)])

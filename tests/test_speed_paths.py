@@ -15,6 +15,8 @@ from osgeo import gdal
 
 from rasters import DEMS, ROOT, read
 
+gdal.UseExceptions()
+
 BASE = "8a07b59"   # the tree without the faster paths (tiles in whole poolings), its graphs as exported
 CROP = 1000        # cells a side: several large tiles, shaded side by side
 SHADE = os.path.join(ROOT, "tests", "identity_shade.py")

@@ -10,6 +10,8 @@ from relief_shading_plugin.core import ShadeOptions, shade_dem
 from relief_shading_plugin.core.model import load_model, shipped_models
 from relief_shading_plugin.core.normalise import automatic_k_range, normalise_elevation
 
+gdal.UseExceptions()
+
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
 
 

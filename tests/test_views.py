@@ -17,6 +17,8 @@ from relief_shading_plugin.core.model import shipped_models
 from relief_shading_plugin.core.raster_io import resampled
 from scripts.water_polygons import KATTEGAT_SEA, water_polygons
 
+gdal.UseExceptions()
+
 NETWORK = shipped_models()["neural_swisstopo_smr100"]
 
 

@@ -13,6 +13,9 @@ from recorder import Recorder, water_levels
 from relief_shading_plugin.core import ShadeOptions, ShadingError, shade_dem
 from shading import shade_dem_and_read
 
+gdal.UseExceptions()
+ogr.UseExceptions()
+
 def shore(mask):
     """Cells outside `mask` with a 4-neighbour inside it."""
     grown = mask.copy()
