@@ -30,14 +30,13 @@ class ElevationUnit:
     metres: float = 1.0
     said: str = ""
 
-    def in_metres(self, scanned):
-        """The scan (lowest, highest, nodata cells; raster_io.scan_area) of the DEM's values, in metres."""
+    def in_metres(self, scanned, report):
+        """The scan (lowest, highest, nodata cells; raster_io.scan_area) of the DEM's values in metres; where
+        they were not, `report` (public.Report) says how they were converted."""
         z_min, z_max, missing = scanned
+        if self.metres != 1:
+            report.info(f"{self.said}: {z_min * self.metres:.5g} to {z_max * self.metres:.5g} m.")
         return z_min * self.metres, z_max * self.metres, missing
-
-    def describe(self, scanned):
-        """The log's line of the conversion, given the scan in metres."""
-        return f"{self.said}: {scanned[0]:.5g} to {scanned[1]:.5g} m."
 
 
 def unit_named(text):

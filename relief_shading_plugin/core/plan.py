@@ -188,9 +188,7 @@ def _source(dataset, options, grid, native, workdir, scan, cache, report):
     tones of the whole run. `cache`: a ShadingCache that keeps the scan and the pyramid, or None."""
     raster = (dataset.GetDescription(), options.band, native.height, native.width)
     unit = elevation_unit(dataset, options.band, options.z_factor)
-    scanned = unit.in_metres(cache.scan(*raster, scan) if cache else scan(*raster))
-    if unit.metres != 1:
-        report.info(unit.describe(scanned))
+    scanned = unit.in_metres(cache.scan(*raster, scan) if cache else scan(*raster), report)
     pyramid = cache and cache.pyramid(dataset, options.band, native, grid)
     if grid == native and unit.metres == 1:
         return dataset, options.band, scanned
