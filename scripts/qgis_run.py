@@ -31,9 +31,10 @@ def qgis_process(arguments, plugins_folder, profile_folder, check=True):
     return done
 
 
-def shade(parameters, plugins_folder, profile_folder, check=True):
-    """Run neuralhillshade:shade with {NAME: value}; returns (CompletedProcess, results or None)."""
-    arguments = ["run", "neuralhillshade:shade", "--json", "--"]
+def shade(parameters, plugins_folder, profile_folder, check=True, algorithm="shade"):
+    """Run neuralhillshade:shade (or another `algorithm` of the plugin) with {NAME: value}; returns
+    (CompletedProcess, results or None)."""
+    arguments = ["run", f"neuralhillshade:{algorithm}", "--json", "--"]
     arguments += [f"{name}={value}" for name, value in parameters.items()]
     done = qgis_process(arguments, plugins_folder, profile_folder, check)
     results = json.loads(done.stdout[done.stdout.index("{"):]) if done.returncode == 0 else None

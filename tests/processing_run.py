@@ -2,9 +2,9 @@
 from qgis.core import QgsProcessingFeedback
 
 
-def run(parameters, feedback=None):
+def run(parameters, feedback=None, algorithm="shade"):
     import processing
-    return processing.run("neuralhillshade:shade", parameters, feedback=feedback or QgsProcessingFeedback())
+    return processing.run(f"neuralhillshade:{algorithm}", parameters, feedback=feedback or QgsProcessingFeedback())
 
 
 def model_output(model, name):

@@ -133,8 +133,8 @@ def _reference_points(path):
         else:
             points.append(_numbers(fields, path, number, (1, 1, 255, 255, 255)))
     if len(points) < 2:
-        raise ShadingError(f"{named('colours')} {path} has {len(points)} reference point(s); a table needs at "
-                           f"least two: {ROW_RULE}.")
+        raise ShadingError(f"{named('colours')} {path} has {len(points)} reference point{'s' * (len(points) != 1)}; "
+                           f"a table needs at least two: {ROW_RULE}.")
     return np.array(points), water
 
 

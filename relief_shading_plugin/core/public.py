@@ -131,7 +131,10 @@ def shade_area(plan, model, area, path, report=None, workdir=None, cache=None, c
 
 
 def _table(colours):
-    return colours if isinstance(colours, ColourTable) else load_colour_table(colours)
+    if isinstance(colours, ColourTable):
+        return colours
+    with gdal_exceptions():
+        return load_colour_table(colours)
 
 
 @letting_go_on_failure

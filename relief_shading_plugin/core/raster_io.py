@@ -228,12 +228,12 @@ class ShadingWriter:
         if projection:
             self.dataset.SetProjection(projection)
         self.dataset.SetMetadata(metadata)
-        self.band = self.dataset.GetRasterBand(1)
-        self.band.SetNoDataValue(0)
-        self.band.SetColorInterpretation(gdal.GCI_GrayIndex)
         self.describe_bands()
 
     def describe_bands(self):
+        self.band = self.dataset.GetRasterBand(1)
+        self.band.SetNoDataValue(0)
+        self.band.SetColorInterpretation(gdal.GCI_GrayIndex)
         self.band.SetDescription("shading")
 
     def write(self, window, shading, valid):
