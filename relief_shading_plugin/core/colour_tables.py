@@ -132,6 +132,9 @@ def _reference_points(path):
             water = tuple(int(round(v)) for v in _numbers(fields[1:], path, number, (255,) * 3))
         else:
             points.append(_numbers(fields, path, number, (1, 1, 255, 255, 255)))
+    if len({(grey, elevation) for grey, elevation, *_ in points}) < len(points):
+        raise ShadingError(f"{named('colours')} {path} has two reference points at one grey and elevation: give "
+                           "each pair one colour.")
     if len(points) < 2:
         raise ShadingError(f"{named('colours')} {path} has {len(points)} reference point{'s' * (len(points) != 1)}; "
                            f"a table needs at least two: {ROW_RULE}.")
@@ -139,15 +142,12 @@ def _reference_points(path):
 
 
 def from_reference_points(name, points, water=None):
-    """The table of reference points [grey, elevation, red, green, blue]: where they lie on a full grid
-    (every grey of them at every elevation of them), that grid, interpolated bilinearly; otherwise each
-    cell of a TABLE_CELLS grid takes the inverse-distance weighted mean of the points (Jenny and Hurni)."""
+    """The table of reference points [grey, elevation, red, green, blue], at most one at each pair of
+    grey and elevation: where they lie on a full grid (every grey of them at every elevation of them),
+    that grid, interpolated bilinearly; otherwise each cell of a TABLE_CELLS grid takes the mean of the
+    points weighted by inverse distance (Jenny and Hurni)."""
     greys, elevations = np.unique(points[:, 0]), np.unique(points[:, 1])
-    pairs = {(g, e) for g, e in points[:, :2]}
-    if len(pairs) < len(points):
-        raise ShadingError(f"{named('colours')} {name} has two reference points at one grey and elevation: give "
-                           "each pair one colour.")
-    if len(pairs) == len(greys) * len(elevations):
+    if len(points) == len(greys) * len(elevations):   # no pair twice, so each pair of the grid once
         colours = np.empty((len(elevations), len(greys), 3))
         colours[np.searchsorted(elevations, points[:, 1]), np.searchsorted(greys, points[:, 0])] = points[:, 2:]
         return ColourTable(name, greys, elevations, colours, water)
