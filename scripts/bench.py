@@ -13,7 +13,7 @@ worker come from the command's own lines. Each case runs in its
 own process; its peak RSS comes from the kernel; the SIZE x SIZE cases run in rounds (each case once
 per round), so that a busy minute of this shared machine slows them alike. With --baseline, the core
 and the models of that commit shade too, in the same rounds (before and after a change). Prints a
-table, what the tone controls add, and writes out/bench.json with the load average.
+table, what the tone controls and the colour relief add, and writes out/bench.json with the load average.
 """
 import argparse
 import json
@@ -41,7 +41,7 @@ SOURCE = os.path.join(ROOT, "..", "shared", "data", "dems", "gabon_tropical_hill
 CELL = 20.0   # metres: the terrain of 1201 x 1201 3" cells stretched to the bench size
 CORE = ("import sys, time; sys.path.insert(0, {root!r});"
         "from relief_shading_plugin.core import shade_dem, ShadeOptions;"
-        "shade_dem({dem!r}, {out!r}, {model!r}, ShadeOptions(**{options!r}))")
+        "shade_dem({dem!r}, {out!r}, {model!r}, ShadeOptions(**{options!r}){colours})")
 
 
 PREVIEW = 1000   # cells a side of the preview extent, in the middle of the bench DEM
@@ -50,6 +50,9 @@ PREVIEW = 1000   # cells a side of the preview extent, in the middle of the benc
 TONE_SETTINGS = {"aerial_perspective": 0.5, "contrast": 1.3, "brightness": 0.2, "flat_detail": 0.5}
 TONES = {control.name: TONE_SETTINGS[control.name] for control in group("tone")}
 PLAIN, TONED = ", large tiles chosen per raster, float", ", all four tone controls, float"   # row names' ends
+COLOURED = ", colour relief in swiss, float"
+# what a row of each ending adds to the plain row, and the most it may add (per cent)
+ADDED = {TONED: ("the four tone controls add", 10), COLOURED: ("the colour relief adds", 15)}
 
 
 def preview_extent(size):
@@ -95,10 +98,13 @@ def measure(command, env=None):
         return seconds, usage.ru_maxrss / 1024, stdout.read()
 
 
-def core_case(dem, model, options, root=ROOT):
-    """shade_dem in its own process, with the core of the tree at `root` (this one, or a baseline's)."""
+def core_case(dem, model, options, root=ROOT, colours=None):
+    """shade_dem in its own process, with the core of the tree at `root` (this one, or a baseline's); with
+    `colours`, the colour relief in that table."""
     out = os.path.join(OUT, "core.tif")
-    return [sys.executable, "-c", CORE.format(root=root, dem=dem, out=out, model=model, options=options)]
+    colours = f", colours={colours!r}" if colours else ""
+    return [sys.executable, "-c", CORE.format(root=root, dem=dem, out=out, model=model, options=options,
+                                              colours=colours)]
 
 
 def baseline_tree(commit):
@@ -150,6 +156,7 @@ def speed_cases(dem, model, env, size, baseline=None):
          None),
         ("core, paper tiles 256/156, float", core_case(dem, model, {"precision": "float", "tile_size": 256}), None),
         ("core" + TONED, core_case(dem, model, {"precision": "float", **TONES}), None),
+        ("core" + COLOURED, core_case(dem, model, {"precision": "float"}, colours="swiss"), None),
         (f"core, preview EXTENT of {PREVIEW} x {PREVIEW} cells, float",
          core_case(dem, model, {"precision": "float", "extent": preview_extent(size)}), None, PREVIEW ** 2),
     ]
@@ -213,10 +220,11 @@ def print_rows(rows):
         print(f"{row['mode']:56s}{row['cells']:12,d}{row['seconds']:9.2f}{row['mcells_per_s']:10.2f}"
               f"{row['peak_rss_mb']:13.0f}{row['ratio_to_gdaldem']:11.1f}")
     seconds = {row["mode"]: row["seconds"] for row in rows}
-    for toned in (mode for mode in seconds if mode.endswith(TONED)):
-        plain = seconds[toned[:-len(TONED)] + PLAIN]
-        print(f"{toned[:-len(TONED)]}: the four tone controls add {100 * (seconds[toned] / plain - 1):.0f} % "
-              "(target: 10 % at most)")
+    for ending, (what, target) in ADDED.items():
+        for mode in (mode for mode in seconds if mode.endswith(ending)):
+            plain = seconds[mode[:-len(ending)] + PLAIN]
+            print(f"{mode[:-len(ending)]}: {what} {100 * (seconds[mode] / plain - 1):.0f} % (target: {target} % at "
+                  "most)")
     workers = [row for row in rows if row.get("workers")]
     if workers:
         print(f"\n{'on local workers':56s}{'scan s':>8s}{'shade s':>9s}{'COG s':>7s}{'blocks':>7s}{'tiles':>7s}"

@@ -9,6 +9,8 @@ from osgeo import gdal
 from qgis_run import shade
 from rasters import INTERLAKEN, ROOT, dem, read
 
+gdal.UseExceptions()
+
 DHM25 = os.path.join(ROOT, "training", "data", "dem_dhm25_25m.tif")
 SWISS = os.path.join(ROOT, "relief_shading_plugin", "core", "colours", "swiss.csv")
 CORNERS = {"bottom left": (0, 0, (20, 40, 160)), "bottom right": (1, 0, (250, 200, 30)),

@@ -6,6 +6,8 @@ from osgeo import gdal
 
 from relief_shading_plugin.core import ShadingError, load_colour_table, shipped_colour_tables
 
+gdal.UseExceptions()
+
 RED, BLUE = (200, 40, 30), (20, 60, 220)
 NODES = 129   # lookup(NODES) puts its elevations on the nodes of the table that IDW fills
 

@@ -63,7 +63,7 @@ def shipped_colour_tables():
             if name.endswith(".csv")}
 
 
-def load_colour_table(colours):
+def read_colour_table(colours):
     """The ColourTable of `colours`: a shipped table's name, a PNG (or any image GDAL reads) or a CSV of
     reference points; a table that cannot be read is said in one sentence."""
     shipped = shipped_colour_tables()

@@ -19,7 +19,7 @@ from .blocks import lattice_blocks
 from .cache import ShadingCache
 from .colour import Colouring, ColourResult, colour_shading
 from .colour_parameters import COLOUR_PARAMETERS, colour_run_parameters
-from .colour_tables import ColourTable, load_colour_table, shipped_colour_tables
+from .colour_tables import ColourTable, read_colour_table, shipped_colour_tables
 from .dem_checks import open_elevation, refuse_overwriting
 from .errors import Cancelled, ShadingError, letting_go_on_failure
 from .model import DEFAULT_MODEL, DEVICES, PRECISIONS, choose_model, load_model, model_file, shipped_models
@@ -130,11 +130,16 @@ def shade_area(plan, model, area, path, report=None, workdir=None, cache=None, c
         return write_shading(plan, model, elevations, area_windows, path, area, report or Report(), colouring)
 
 
-def _table(colours):
-    if isinstance(colours, ColourTable):
-        return colours
+@letting_go_on_failure
+def load_colour_table(colours):
+    """The ColourTable of `colours`: a shipped table's name (shipped_colour_tables), a PNG or a CSV of
+    colour reference points; one that cannot be read is said in one sentence (ShadingError)."""
     with gdal_exceptions():
-        return load_colour_table(colours)
+        return read_colour_table(colours)
+
+
+def _table(colours):
+    return colours if isinstance(colours, ColourTable) else load_colour_table(colours)
 
 
 @letting_go_on_failure
