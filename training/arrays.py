@@ -56,7 +56,7 @@ def write_arrays(path, cfg, data):
 
 def read_arrays(path, cfg):
     """The PreparedData of `cfg` from the .npz file `path`, which must have been made for its data settings."""
-    remake = f"make it with: python -m training.arrays {path} --config CONFIG, where GDAL is installed"
+    remake = f"make it where GDAL is installed: python -m training.arrays {path} [--config FILE]"
     if not os.path.isfile(path):
         raise ShadingError(f"The arrays file {path} does not exist; {remake}.")
     with np.load(path, allow_pickle=False) as npz:
@@ -64,8 +64,8 @@ def read_arrays(path, cfg):
         wanted = data_settings(cfg)
         differing = [key for key in DATA_SETTINGS if index["settings"].get(key) != wanted[key]]
         if differing:
-            raise ShadingError(f"The arrays file {path} was made for other data settings ({', '.join(differing)}); "
-                               f"{remake} of this run.")
+            raise ShadingError(f"The arrays file {path} was made for other data settings ({', '.join(differing)}) "
+                               f"than this run's; {remake}.")
         pairs = [Pair(npz[f"pair{i}/dem"], npz[f"pair{i}/relief"],
                       {name: npz[f"pair{i}/mask/{name}"] for name in p["masks"]},
                       tuple(p["geotransform"]), p["srs_wkt"], p["crs"], tuple(p["z_range"]))
