@@ -116,13 +116,21 @@ def gdal_array_dataset(bands):
     return dataset
 
 
+def in_feet(path):
+    """DHM25 in feet, its band's unit saying so: Z_MIN and Z_MAX stay in metres."""
+    feet = gdal.Translate(str(path), DHM25, scaleParams=[[0, 0.3048, 0, 1]], outputType=gdal.GDT_Float32)
+    feet.GetRasterBand(1).SetUnitType("ft")
+    feet = None
+    return str(path)
+
+
+@pytest.mark.parametrize("unit", ["metres", "feet"])
 def test_a_table_s_corners_exactly_its_midpoints_bilinear_and_elevations_held_beyond_z_min_z_max(installed,
-                                                                                               tmp_path):
+                                                                                               tmp_path, unit):
     shading, levels = ramp_shading(DHM25, tmp_path / "ramp.tif")
-    out = tmp_path / "out"
-    out.mkdir()
-    output = str(out / "out.tif")
-    colour({"INPUT": DHM25, "SHADING": shading, "COLOURS": corner_table(tmp_path / "corners.png"), "Z_MIN": LOW,
+    output = str(tmp_path / "out.tif")
+    source = DHM25 if unit == "metres" else in_feet(tmp_path / "feet.tif")
+    colour({"INPUT": source, "SHADING": shading, "COLOURS": corner_table(tmp_path / "corners.png"), "Z_MIN": LOW,
             "Z_MAX": HIGH, "OUTPUT": output}, installed)
     colours, elevation = rgba(output), read(DHM25)[0]
     grey, height = (levels - 1) / 254, np.clip((elevation - LOW) / (HIGH - LOW), 0, 1)[..., None]

@@ -13,11 +13,12 @@ from osgeo import gdal, osr
 
 from .colour_tables import GREY_LEVELS
 from .dem_checks import open_elevation, refuse_overwriting
+from .elevation_unit import elevation_unit
 from .errors import Cancelled, ShadingError
 from .grid import native_grid, spatial_reference
-from .normalise import check_z_range
 from .parameter_table import WINDOW
 from .parameters import named
+from .plan import check_options
 from .raster_io import ShadingWriter, grey_levels, scan_area
 from .space import disk_space_checked
 from .water import Water, burnt_water
@@ -102,10 +103,11 @@ class ColourWriter(ShadingWriter):
 
 class _WarpedElevations:
     """The DEM on the shading's grid (a VRT, warped where a window is read, cubic as the shading's own
-    resampling), in metres; cells beyond the DEM or in its holes take the lowest elevation `lowest`."""
+    resampling), in metres (`metres` a value of the DEM); cells beyond the DEM or in its holes take the
+    lowest elevation `lowest`."""
 
-    def __init__(self, dataset, band, grid, projection, lowest, workdir):
-        self.lowest = lowest
+    def __init__(self, dataset, band, grid, projection, metres, lowest, workdir):
+        self.metres, self.lowest = metres, lowest
         self._band_only = gdal.Translate(os.path.join(workdir, "band.vrt"), dataset, format="VRT", bandList=[band])
         self._vrt = gdal.Warp(os.path.join(workdir, "elevations.vrt"), self._band_only, format="VRT",
                               outputBounds=grid.bounds, width=grid.width, height=grid.height,
@@ -115,7 +117,7 @@ class _WarpedElevations:
 
     def read(self, row, col, rows, cols):
         values = self._band.ReadAsArray(col, row, cols, rows)
-        return np.where(values == WARP_NODATA, self.lowest, values)
+        return np.where(values == WARP_NODATA, self.lowest, values * np.float32(self.metres))
 
 
 @dataclass
@@ -163,15 +165,13 @@ def _check_overlap(shading, grid, dataset):
                            "empty to shade the DEM in this run.")
 
 
-def _z_range(dataset, options):
-    """The elevations at the table's bottom and top: Z_MIN and Z_MAX, or the DEM's lowest and highest."""
-    if (options.z_min is None) != (options.z_max is None):
-        raise ShadingError(f"Give both {named('z_min')} and {named('z_max')}, or neither (then the DEM's own range "
-                           "is used).")
+def _z_range(dataset, options, unit, report):
+    """The elevations in metres at the table's bottom and top: Z_MIN and Z_MAX, or the DEM's lowest and
+    highest, converted by its `unit` (elevation_unit.ElevationUnit), as a shading run scans them."""
     if options.z_min is not None:
-        check_z_range(options.z_min, options.z_max)
         return options.z_min, options.z_max
-    z_min, z_max, _ = scan_area(dataset, options.band, Window(0, 0, dataset.RasterYSize, dataset.RasterXSize))
+    scanned = scan_area(dataset, options.band, Window(0, 0, dataset.RasterYSize, dataset.RasterXSize))
+    z_min, z_max, _ = unit.in_metres(scanned, report)
     if not np.isfinite(z_min):
         raise ShadingError("The DEM holds no data: every cell is nodata. Check the band and its nodata value.")
     return z_min, z_max
@@ -187,16 +187,19 @@ def _water(options, grid, projection, workdir):
 def colour_shading(shading_path, input_path, output_path, table, options, report, workdir):
     """Colour the grey shading at `shading_path` with `table` (a ColourTable) at the elevations of band
     `options.band` of the DEM at `input_path` (warped onto the shading's grid), into an RGBA GeoTIFF at
-    `output_path`; `options` (ShadeOptions): the band, Z_MIN and Z_MAX, the water. Temporary files go
-    into `workdir`. Returns a ColourResult."""
+    `output_path`; `options` (ShadeOptions, checked as a run checks them): the band, Z_FACTOR, Z_MIN and
+    Z_MAX, the water. Temporary files go into `workdir`. Returns a ColourResult."""
     started = time.perf_counter()
     shading = _open_shading(shading_path)
     dataset = open_elevation(input_path, options.band)
     refuse_overwriting(output_path, dataset, [], [("the shading", shading_path)])
+    check_options(options)
     grid = native_grid(shading)
     _check_overlap(shading, grid, dataset)
-    colouring = Colouring(table, _z_range(dataset, options))
-    elevations = _WarpedElevations(dataset, options.band, grid, shading.GetProjection(), colouring.z_range[0], workdir)
+    unit = elevation_unit(dataset, options.band, options.z_factor)
+    colouring = Colouring(table, _z_range(dataset, options, unit, report))
+    elevations = _WarpedElevations(dataset, options.band, grid, shading.GetProjection(), unit.metres,
+                                   colouring.z_range[0], workdir)
     water = _water(options, grid, shading.GetProjection(), workdir)
     writer = colouring.writer(output_path, grid, shading.GetProjection(), shading.GetMetadata(), elevations, water)
     try:

@@ -11,7 +11,7 @@ SHADING = Parameter(
     help=('A grey relief shading of the elevation layer, such as the result of Neural hillshade (1 darkest to 255 '
           'white, 0 no data), in any CRS: its cells are coloured, and the result lies on its grid. Empty: the '
           'network shades the elevation layer first, with the settings below, in the same run. With a shading '
-          'given, of the settings below only the band, Z min and Z max and the water count.'),
+          'given, of the settings below only the band, the elevation unit, Z min and Z max and the water count.'),
     shell_help=('a grey shading of the DEM to colour, such as the output of neural-hillshade (default: the DEM is '
                 'shaded first with the options below, in the same run)'))
 COLOURS = Parameter(
