@@ -39,8 +39,17 @@ def sample_axes(read, rows, cols, height, width, limits=None):
     rows, cols = Extension(rows, height), Extension(cols, width)
     (top, bottom), (left, right) = rows.span, cols.span
     block = read(top, left, bottom - top + 1, right - left + 1)
-    values = rows.combine(lambda r: block[np.asarray(r - top, np.int64)], axis=0, limits=limits)
-    return cols.combine(lambda c: values[:, np.asarray(c - left, np.int64)], axis=1, limits=limits)
+    values = rows.combine(lambda r: _taken(block, r - top, 0), axis=0, limits=limits)
+    return cols.combine(lambda c: _taken(values, c - left, 1), axis=1, limits=limits)
+
+
+def _taken(values, index, axis):
+    """values at the integer positions `index` along `axis`: a view where they are a run of cells (a
+    window inside the raster), which spares copying megabytes for every window and tile."""
+    index = np.asarray(index, np.int64)
+    if index.size and index[-1] - index[0] == index.size - 1 and np.all(index[1:] - index[:-1] == 1):
+        return values[(slice(None),) * axis + (slice(index[0], index[-1] + 1),)]
+    return np.take(values, index, axis=axis)
 
 
 class Extension:

@@ -6,6 +6,7 @@ comes out the same whichever window or tile it is shaded in. They pivot on the t
 gives flat land at the cell's elevation, so that lakes and plains keep their even grey.
 """
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ FLAT_LEVELS = tuple(np.linspace(0.0, 1.0, 11))
 GENTLE, STEEP = 2.0, 10.0
 DETAIL_EXAGGERATION = 4.0
 DETAIL_ALTITUDE = 45.0
+CHUNK_CELLS = 2 ** 16   # cells toned at a time: a chunk's arrays stay in the CPU's cache from pass to pass
 
 # the controls' ranges, and the values that leave the network's shading as it is (the parameter table's)
 LIMITS = {control.name: (control.minimum, control.maximum) for control in group("tone")}
@@ -38,15 +40,29 @@ def check_controls(options):
 
 
 def flat_tones(model, levels=FLAT_LEVELS):
-    """The network's shading of perfectly flat land at each relative elevation of `levels`."""
-    size = model.info.tiles.input_size
-    return tuple(float(np.median(model.run(np.full((1, 1, size, size), level, np.float32))))
-                 for level in levels)
+    """The network's shading of perfectly flat land at each relative elevation of `levels`, the tiles side
+    by side as a run shades them (the same cells as one at a time, in half the time on two cores)."""
+    size, at_once = model.info.tiles.input_size, model.tiles_at_once
+
+    def flat_tone(level):
+        tile = np.full((1, 1, size, size), level, np.float32)
+        return float(np.median(model.run(tile, side_by_side=at_once > 1)))
+    with ThreadPoolExecutor(max_workers=at_once) as pool:
+        return tuple(pool.map(flat_tone, levels))
+
+
+def clip_unit(x):
+    """x clipped to 0-1 in place (numpy's clip is several times slower than these two passes)."""
+    np.maximum(x, 0.0, out=x)
+    return np.minimum(x, 1.0, out=x)
 
 
 def smoothstep(x, low, high):
-    t = (x - low) * (1 / (high - low))
-    np.clip(t, 0.0, 1.0, out=t)
+    """The smoothstep of x between low and high, computed in x's place."""
+    t = x
+    t -= low
+    t *= 1 / (high - low)
+    clip_unit(t)
     step = t * t
     t *= -2
     t += 3
@@ -88,10 +104,17 @@ class Tone:
 
     def apply(self, shading, z):
         """The shading of a block with the controls applied; `z` holds its elevations with one cell
-        more on every side (for slopes). In float32, in place where it can: a control costs what its
-        arithmetic costs (float64 would move no cell by a grey level)."""
+        more on every side (for slopes). In float32, in place where it can, in chunks of rows: a control
+        costs what its arithmetic costs (float64 would move no cell by a grey level)."""
+        toned = np.array(shading, np.float32)
+        rows = max(1, CHUNK_CELLS // max(1, toned.shape[1]))
+        for top in range(0, toned.shape[0], rows):
+            self._tone(toned[top:top + rows], z[top:top + rows + 2])
+        return toned
+
+    def _tone(self, shading, z):
+        """The controls applied to the float32 `shading` in place; `z` as apply's."""
         inner = z[1:-1, 1:-1]
-        shading = np.array(shading, np.float32)
         if self.flat_detail:
             shading += self.lowland_detail(z)
         if self.aerial_perspective or self.contrast != 1.0:
@@ -103,18 +126,20 @@ class Tone:
                     height = inner.astype(np.float32)
                     height -= np.float32(z_min)
                     height *= np.float32(1 / (z_max - z_min))
-                    np.clip(height, 0.0, 1.0, out=height)
+                    clip_unit(height)
                     height *= np.float32(2 * self.aerial_perspective)
                     height -= np.float32(self.aerial_perspective)
-                    gain = np.exp2(height, out=height) * gain
+                    gain = np.exp2(height, out=height)
+                    gain *= np.float32(self.contrast)
             shading -= flat
             shading *= gain
             shading += flat
-        return self.curve(shading)
+        self.curve(shading)
 
     def curve(self, shading):
-        """Brightness: a power curve that keeps black and white (and clips to 0-1)."""
-        shading = np.clip(np.asarray(shading, np.float32), 0.0, 1.0)
+        """Brightness: a power curve that keeps black and white, on the float32 `shading` in place
+        (clipped to 0-1), which it returns."""
+        clip_unit(shading)
         if self.brightness:
             shading **= np.float32(2.0 ** -self.brightness)
         return shading
