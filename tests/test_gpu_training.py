@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch", reason="torch is not installed (its CPU wheel is for Python 3.11 only): the training tests need it")
+torch = pytest.importorskip("torch", reason="torch is not installed (its CPU wheel is for Python 3.11 only)")
 
 from relief_shading_plugin.core.errors import ShadingError
 from relief_shading_plugin.core.model import load_model
@@ -32,25 +32,31 @@ sys.meta_path.insert(0, NoGDAL())
 
 
 @pytest.fixture(scope="module")
-def gpu_run(tmp_path_factory):
-    """The folder of the script's run on the CPU without GDAL, its arrays file and what GDAL was asked."""
-    tmp = tmp_path_factory.mktemp("gpu")
+def smoke_arrays(tmp_path_factory):
+    arrays = tmp_path_factory.mktemp("arrays") / "smoke.npz"
+    subprocess.run([sys.executable, "-m", "training.arrays", str(arrays), "--config", SMOKE], cwd=ROOT, check=True)
+    return arrays
+
+
+@pytest.fixture(scope="module")
+def gpu_run(tmp_path_factory, smoke_arrays):
+    """The folder of the script's run on the CPU without GDAL, from `smoke_arrays`, and what GDAL was asked."""
+    tmp, arrays = tmp_path_factory.mktemp("gpu"), smoke_arrays
     (tmp / "no_gdal").mkdir()
     (tmp / "no_gdal" / "sitecustomize.py").write_text(NO_GDAL)
-    arrays, tries = tmp / "arrays.npz", tmp / "gdal_tries.txt"
-    subprocess.run([sys.executable, "-m", "training.arrays", str(arrays), "--config", SMOKE], cwd=ROOT, check=True)
+    tries = tmp / "gdal_tries.txt"
     tries.write_text("")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp / "no_gdal"), os.environ.get("PYTHONPATH", "")]),
            "GDAL_TRIES": str(tries), "PYTHON": sys.executable, "DEVICE": "cpu", "STEPS": "6", "ARRAYS": str(arrays)}
     run = subprocess.run([os.path.join(ROOT, "scripts", "train_on_gpu.sh"), str(tmp / "out"), SMOKE], env=env,
                          capture_output=True, text=True)
     assert run.returncode == 0, run.stderr[-3000:]
-    return tmp / "out", arrays, tries.read_text().split()
+    return tmp / "out", tries.read_text().split()
 
 
 @pytest.mark.slow
 def test_the_gpu_script_trains_and_exports_without_gdal(gpu_run):
-    out, _, gdal_tries = gpu_run
+    out, gdal_tries = gpu_run
     assert gdal_tries == ["osgeo"]   # the script's own look for GDAL, then nothing
     summary = json.loads((out / "summary.json").read_text())
     assert summary["steps"] == 6 and summary["device"] == "cpu" and np.isfinite(summary["final"]["mse"])
@@ -62,7 +68,7 @@ def test_the_gpu_script_trains_and_exports_without_gdal(gpu_run):
 
 @pytest.mark.slow
 def test_the_arrays_file_trains_the_same_model_as_the_geotiffs(gpu_run, tmp_path):
-    out, _, _ = gpu_run
+    out, _ = gpu_run
     from_geotiffs = torch.load(train(Config.load(SMOKE), str(tmp_path), log=io.StringIO()), weights_only=False)
     from_arrays = torch.load(out / "checkpoint.pt", weights_only=False)
     assert from_arrays["history"]["loss"] == from_geotiffs["history"]["loss"]
@@ -97,28 +103,26 @@ def test_the_arrays_file_gives_back_what_the_geotiffs_give(tmp_path):
         assert all(np.array_equal(read.hillshades[name][b], s) and s.dtype == np.uint8 for b, s in shadings.items())
 
 
-def test_an_arrays_file_is_read_only_for_the_settings_it_was_made_for(gpu_run):
-    _, arrays, _ = gpu_run
+def test_an_arrays_file_is_read_only_for_the_settings_it_was_made_for(smoke_arrays):
     with pytest.raises(ShadingError, match=r"other data settings \(holdout, cell_size\)"):
-        read_arrays(str(arrays), Config.load(SMOKE, cell_size=20.0, holdout=1))
-    with pytest.raises(ShadingError, match="does not exist; make it where GDAL is installed: python -m training.arrays"):
-        read_arrays(str(arrays) + ".missing", Config.load(SMOKE))
+        read_arrays(str(smoke_arrays), Config.load(SMOKE, cell_size=20.0, holdout=1))
+    with pytest.raises(ShadingError, match="does not exist; make it where GDAL is installed: python -m training"):
+        read_arrays(str(smoke_arrays) + ".missing", Config.load(SMOKE))
 
 
 @pytest.mark.slow
-def test_bf16_autocasts_the_forward_pass(gpu_run, tmp_path):
-    out, arrays, _ = gpu_run
-    full = torch.load(out / "checkpoint.pt", weights_only=False)["history"]["loss"][0]
+def test_bf16_autocasts_the_forward_pass(gpu_run, smoke_arrays, tmp_path):
+    full = torch.load(gpu_run[0] / "checkpoint.pt", weights_only=False)["history"]["loss"][0]
     checkpoint = train(Config.load(SMOKE, steps=1, validate_every=1), str(tmp_path), log=io.StringIO(),
-                       arrays=str(arrays), bf16=True)
+                       arrays=str(smoke_arrays), bf16=True)
     half, = torch.load(checkpoint, weights_only=False)["history"]["loss"]
     assert half != full and half == pytest.approx(full, rel=0.02)   # the same first batch, in bfloat16's 3 digits
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="this machine has a CUDA GPU")
 def test_cuda_without_a_gpu_ends_in_one_sentence(tmp_path):
-    run = subprocess.run([sys.executable, "-m", "training.train", "--smoke", "--device", "cuda", "--out", str(tmp_path)],
-                         cwd=ROOT, capture_output=True, text=True)
+    command = [sys.executable, "-m", "training.train", "--smoke", "--device", "cuda", "--out", str(tmp_path)]
+    run = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 1 and run.stderr.strip().splitlines()[-1] == (
         f"error: --device cuda needs a CUDA GPU, and torch {torch.__version__} finds none here "
         "(torch.cuda.is_available() is false); train on the CPU with --device cpu.")

@@ -234,8 +234,8 @@ def train(cfg, out, resume=False, log=sys.stderr, arrays=None, device="cpu", bf1
                 "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "config": cfg.to_dict(),
                 "z_range": z_range, "srs_wkt": pairs[0].srs_wkt, "crs": pairs[0].crs})
     summary = {"steps": cfg.steps, "seed": cfg.seed, "threads": cfg.threads, "holdout": cfg.holdout,
-               "torch": torch.__version__, "bf16": bf16,
-               "device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu", "train_seconds": round(train_seconds, 1),
+               "torch": torch.__version__, "bf16": bf16, "train_seconds": round(train_seconds, 1),
+               "device": torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu",
                "steps_per_second": round(cfg.steps / train_seconds, 3) if train_seconds else None,
                "final": history["validation"][-1] if history["validation"] else None,
                "validation": history["validation"],
