@@ -23,8 +23,6 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 GDAL_MODULES = ("gdal", "ogr", "osr")
 NOT_OURS = {".venv", ".git", "build", "dist", "mutants", "out", "__pycache__"}   # others' code, or made
 IN_ANOTHERS_PROCESS = ("relief_shading_plugin/core/", "neural_hillshade_cli/cluster.py", "neural_hillshade_cli/cog.py")
-# training/ is its engineer's, and was being changed when this rule came: its modules that still lack the call
-LEFT_TO_TRAINING = {"training/evaluate.py", "training/prepare.py", "tests/test_training.py"}
 
 
 def _modules():
@@ -85,9 +83,7 @@ def test_the_rule_finds_an_import_left_unsaid():
     assert "scripts/shade.py" in OWN_PROCESS and "relief_shading_plugin/core/raster_io.py" in LIBRARIES
 
 
-@pytest.mark.parametrize("path", [pytest.param(path, marks=pytest.mark.xfail(
-    strict=True, reason="training/'s engineer adds the call; then this entry goes")) if path in LEFT_TO_TRAINING
-    else path for path in OWN_PROCESS])
+@pytest.mark.parametrize("path", OWN_PROCESS)
 def test_a_module_of_its_own_process_says_so(path):
     assert list(unsaid(_tree(path))) == []
 

@@ -29,6 +29,8 @@ from training.sampling import Sampler, window_sums
 from training.train import fit_detail_mix, main
 from training.validate import Validator
 
+gdal.UseExceptions()
+osr.UseExceptions()
 SHARED = os.path.join(ROOT, "..", "shared")
 INTERLAKEN = os.path.join(SHARED, "data", "interlaken")
 DEM, RELIEF = os.path.join(INTERLAKEN, "dem_dhm25_25m.tif"), os.path.join(INTERLAKEN, "relief_smr100_5m.tif")

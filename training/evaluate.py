@@ -16,6 +16,8 @@ from training.config import Config
 from training.prepare import gdaldem_hillshades, prepare, warp
 from training.validate import Validator
 
+gdal.UseExceptions()
+
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])

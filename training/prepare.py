@@ -17,6 +17,8 @@ from training.pairs import Pair
 from training.validate import strip_window
 
 gdal.UseExceptions()
+ogr.UseExceptions()
+osr.UseExceptions()
 NODATA = -9999.0
 
 
