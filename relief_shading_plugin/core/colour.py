@@ -12,14 +12,14 @@ import numpy as np
 from osgeo import gdal, osr
 
 from .colour_tables import GREY_LEVELS
-from .dem_checks import open_elevation, refuse_overwriting
+from .dem_checks import DemFile, open_elevation, refuse_overwriting
 from .elevation_unit import elevation_unit
 from .errors import Cancelled, ShadingError
 from .grid import native_grid, spatial_reference
 from .parameter_table import WINDOW
 from .parameters import named
 from .plan import check_options
-from .raster_io import ShadingWriter, grey_levels, scan_area
+from .raster_io import Elevations, ShadingWriter, grey_levels, scan_area
 from .space import disk_space_checked
 from .water import Water, burnt_water
 from .windows import Window, cut
@@ -94,22 +94,27 @@ class ColourWriter(ShadingWriter):
     def write_levels(self, window, levels, valid):
         """Colour and write the grey `levels` of a window of the output; `valid`: its cells with data."""
         block = (window.row + self.origin[0], window.col + self.origin[1], window.height, window.width)
-        water = None if self.water is None else (self.water.ids(*block) > 0) & valid
-        rgba = self.colouring.rgba(levels, self.elevations.read(*block), water)
+        if valid.any():
+            water = None if self.water is None else (self.water.ids(*block) > 0) & valid
+            rgba = self.colouring.rgba(levels, self.elevations.read(*block), water)
+        else:   # a window without data reads no elevation (its holes need no filling): clear
+            rgba = np.zeros((window.height, window.width, 4), np.uint8)
         with disk_space_checked(self.folder, *self.space):
             self.dataset.WriteRaster(window.col, window.row, window.width, window.height, rgba, buf_pixel_space=4,
                                      buf_line_space=4 * window.width, buf_band_space=1, band_list=[1, 2, 3, 4])
 
 
 class _WarpedElevations:
-    """The DEM on the shading's grid (a VRT, warped where a window is read, cubic as the shading's own
-    resampling), in metres (`metres` a value of the DEM); cells beyond the DEM or in its holes take the
-    lowest elevation `lowest`."""
+    """The DEM on the shading's grid, in metres (`metres` a value of the DEM): its holes filled as a shading
+    run fills them (raster_io.Elevations, from its scan `scanned`), then warped where a window is read
+    (a VRT, cubic as a run resamples); cells beyond the DEM or too far from its data take its lowest."""
 
-    def __init__(self, dataset, band, grid, projection, metres, lowest, workdir):
-        self.metres, self.lowest = metres, lowest
-        self._band_only = gdal.Translate(os.path.join(workdir, "band.vrt"), dataset, format="VRT", bandList=[band])
-        self._vrt = gdal.Warp(os.path.join(workdir, "elevations.vrt"), self._band_only, format="VRT",
+    def __init__(self, dataset, band, scanned, grid, projection, metres, workdir):
+        self.metres, self.lowest = metres, scanned[0] * metres
+        self._holes = Elevations(dataset, band, DemFile.of(dataset, band), scanned, workdir)
+        source = self._holes.filled.band.GetDataset() if self._holes.missing else \
+            gdal.Translate(os.path.join(workdir, "band.vrt"), dataset, format="VRT", bandList=[band])
+        self._vrt = gdal.Warp(os.path.join(workdir, "elevations.vrt"), source, format="VRT",
                               outputBounds=grid.bounds, width=grid.width, height=grid.height,
                               dstSRS=projection or None, resampleAlg="cubic", outputType=gdal.GDT_Float32,
                               dstNodata=WARP_NODATA)
@@ -165,18 +170,6 @@ def _check_overlap(shading, grid, dataset):
                            "empty to shade the DEM in this run.")
 
 
-def _z_range(dataset, options, unit, report):
-    """The elevations in metres at the table's bottom and top: Z_MIN and Z_MAX, or the DEM's lowest and
-    highest, converted by its `unit` (elevation_unit.ElevationUnit), as a shading run scans them."""
-    if options.z_min is not None:
-        return options.z_min, options.z_max
-    scanned = scan_area(dataset, options.band, Window(0, 0, dataset.RasterYSize, dataset.RasterXSize))
-    z_min, z_max, _ = unit.in_metres(scanned, report)
-    if not np.isfinite(z_min):
-        raise ShadingError("The DEM holds no data: every cell is nodata. Check the band and its nodata value.")
-    return z_min, z_max
-
-
 def _water(options, grid, projection, workdir):
     if options.water is None:
         return None
@@ -197,9 +190,11 @@ def colour_shading(shading_path, input_path, output_path, table, options, report
     grid = native_grid(shading)
     _check_overlap(shading, grid, dataset)
     unit = elevation_unit(dataset, options.band, options.z_factor)
-    colouring = Colouring(table, _z_range(dataset, options, unit, report))
-    elevations = _WarpedElevations(dataset, options.band, grid, shading.GetProjection(), unit.metres,
-                                   colouring.z_range[0], workdir)
+    scanned = scan_area(dataset, options.band, Window(0, 0, dataset.RasterYSize, dataset.RasterXSize))
+    elevations = _WarpedElevations(dataset, options.band, scanned, grid, shading.GetProjection(), unit.metres,
+                                   workdir)
+    z_min, z_max, _ = unit.in_metres(scanned, report)   # Z_MIN and Z_MAX, or as a run scans the DEM
+    colouring = Colouring(table, (z_min, z_max) if options.z_min is None else (options.z_min, options.z_max))
     water = _water(options, grid, shading.GetProjection(), workdir)
     writer = colouring.writer(output_path, grid, shading.GetProjection(), shading.GetMetadata(), elevations, water)
     try:
