@@ -61,8 +61,9 @@ class ColourAlgorithm(ShadeAlgorithm):
         if parameter.kind == "colours":   # a shipped table's name, or a file: the file widget takes either, where
             # its filter matches a name without extension (QGIS's own, *.*, does not); optional, as QGIS 3.22
             # checks a value left out, not the default it takes
-            return QgsProcessingParameterFile(parameter.processing_name, parameter.label, defaultValue=parameter.default,
-                                              fileFilter="Colour tables (*.png *.csv);;All files (*)", optional=True)
+            return QgsProcessingParameterFile(parameter.processing_name, parameter.label,
+                                              defaultValue=parameter.default, optional=True,
+                                              fileFilter="Colour tables (*.png *.csv);;All files (*)")
         return super().definition(parameter)
 
     def run_core(self, layer, output, parameters, context, options, report):

@@ -16,7 +16,7 @@ DHM25 = os.path.join(ROOT, "training", "data", "dem_dhm25_25m.tif")
 
 def test_registered_beside_the_shading_with_every_parameter_of_it_and_its_help(provider):
     registry = QgsApplication.processingRegistry()
-    algorithm, shading = registry.algorithmById("neuralhillshade:colour"), registry.algorithmById("neuralhillshade:shade")
+    algorithm, shading = (registry.algorithmById(f"neuralhillshade:{name}") for name in ("colour", "shade"))
     assert algorithm.displayName() == "Swiss-style colour relief"
     names = [parameter.name() for parameter in algorithm.parameterDefinitions()]
     assert names[:3] == ["INPUT", "SHADING", "COLOURS"] and names[3:] == [
