@@ -30,14 +30,23 @@ def gdal_exceptions():
 
 @contextlib.contextmanager
 def _errors_ignored():
+    """GDAL's errors in the block neither shown nor raised. Its exceptions are turned off for the block
+    where GDAL lets them be: GDAL 3.6 refuses while ogr's or osr's were turned on after gdal's (another
+    plugin, a test); they then stay on, and what they raise in the block is dropped."""
     previous = gdal.GetUseExceptions()
-    gdal.DontUseExceptions()
+    try:
+        gdal.DontUseExceptions()
+        turned_off = previous
+    except RuntimeError:
+        turned_off = False
     gdal.PushErrorHandler("CPLQuietErrorHandler")
     try:
         yield
+    except RuntimeError:
+        pass
     finally:
         gdal.PopErrorHandler()
-        if previous:
+        if turned_off:
             gdal.UseExceptions()
 
 
