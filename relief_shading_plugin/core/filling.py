@@ -5,8 +5,9 @@ reaches FILL_DISTANCE cells beyond them.
 
 A run copies the region its tiles read and fills the copy (raster_io.PlannedElevations). The views of
 a ShadingCache copy it alike but fill less, and once (KeptFill): only the blocks of the grid that hold
-a hole of the region, each filled once and kept for the views after on the same grid, so that a view
-that reads no hole fills nothing."""
+a hole where the view reads, each filled once and kept for the views after on the same grid, so that
+a view that reads no hole fills nothing; and a block with no data within FILL_DISTANCE of it (open
+sea), which the fill would leave as it is, is taken as it is."""
 import itertools
 
 import numpy as np
@@ -17,6 +18,7 @@ from .dem_checks import reading
 FILL_DISTANCE = 256   # cells: at least the context a tile sees beyond its output
 FILLED = "the DEM's copy with its holes filled"
 BLOCK = 64            # cells of the grid a side of a block filled and kept
+REACH = FILL_DISTANCE // BLOCK   # blocks around a block where the data its fill reads lie (a whole number)
 KEPT_CELLS = 4096 * 4096   # a region of more cells is filled as a run fills it: its blocks are not kept
 MANY_WINDOWS = 16     # windows of blocks to fill, at most, before one window around them all
 IN_MEMORY = ["TEMP_FILE_DRIVER=MEM"]   # GDAL's work files of the fill: the same values, and no file
@@ -72,6 +74,15 @@ def _rectangles(blocks):
     return rectangles
 
 
+def _spread(holding, reach):
+    """Where a True of `holding` lies within `reach` places along both axes (a square around each)."""
+    for axis in (0, 1):
+        total = np.pad(holding, [(reach + 1, reach) if a == axis else (0, 0) for a in (0, 1)]).cumsum(axis)
+        ends = total.shape[axis]
+        holding = np.take(total, range(2 * reach + 1, ends), axis) - np.take(total, range(ends - 2 * reach - 1), axis) > 0
+    return holding
+
+
 def _cells_of(windows):
     return sum((bottom - top) * (right - left) for top, left, bottom, right, _ in windows)
 
@@ -106,18 +117,52 @@ def _overlap(cells, row, col, rows, cols):
             (np.s_[top - cells[0]:bottom - cells[0]], np.s_[left - cells[1]:right - cells[1]]))
 
 
+def _any_per_block(cells):
+    """Whether any of the cells (from the corner of a block on) is True, per block of BLOCK x BLOCK cells."""
+    padded = np.zeros((-(-cells.shape[0] // BLOCK) * BLOCK, -(-cells.shape[1] // BLOCK) * BLOCK), bool)
+    padded[:cells.shape[0], :cells.shape[1]] = cells
+    return padded.reshape(padded.shape[0] // BLOCK, BLOCK, -1, BLOCK).any(axis=(1, 3))
+
+
+class _DataMap:
+    """Which blocks of the grid hold data (a cell that the mask leaves), from block `origin` (row, col)
+    on: what a block's fill reads lies in the blocks with data within REACH of it."""
+
+    def __init__(self, top, left, data):
+        self.origin, self.data = (top, left), data
+        self._near = _spread(data, REACH)
+
+    def near(self, block):
+        """Whether data lie within REACH of `block`: else GDAL's fill leaves it as it is."""
+        return self._near[block[0] - self.origin[0], block[1] - self.origin[1]]
+
+    def within(self, top, left, bottom, right):
+        """The blocks with data of a rectangle of blocks (the ends past it), cut at the grid's first ones."""
+        (row, col) = self.origin
+        return self.data[max(0, top - row):max(0, bottom - row), max(0, left - col):max(0, right - col)]
+
+    def exact(self, window):
+        """Per block of `window` ((top, left, bottom, right) cells, on blocks), whether its fill reads no
+        data beyond the window: filled in the window, it has the values of the whole raster's fill."""
+        rows = np.s_[window[0] // BLOCK - self.origin[0]:-(-window[2] // BLOCK) - self.origin[0]]
+        cols = np.s_[window[1] // BLOCK - self.origin[1]:-(-window[3] // BLOCK) - self.origin[1]]
+        beyond = self.data.copy()
+        beyond[rows, cols] = False
+        return ~_spread(beyond, REACH)[rows, cols]
+
+
 class KeptFill:
     """The band of one grid (`dataset`'s band `band_index`: the DEM, or its VRT on the grid) as a view
     reads it: the cells of `copy` (raster_io's copy of the region read, holes not filled, read in the
-    grid's cells), the holes of `region` (a Window) filled in blocks of BLOCK cells, each once for all
-    views of the grid. `kept` (a ShadingCache's KeptFills) gives the blocks that an earlier view filled
-    and keeps those filled here."""
+    grid's cells), the holes of `region` (a Window) filled in blocks of BLOCK cells as the view first
+    reads them, each once for all views of the grid. `kept` (a ShadingCache's KeptFills) gives the
+    blocks that an earlier view filled and keeps those filled here."""
 
     def __init__(self, dataset, band_index, dem, region, copy, kept):
         self.dataset, self.band_index, self.dem, self.copy, self.kept = dataset, band_index, dem, copy, kept
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
         self.blocks = {}   # (block row, block col) -> (values, valid) of its cells, holes filled
-        self._fill(self._holding(region))
+        self._holed = set(self._holding(region))
 
     def _holding(self, region):
         """The blocks that hold a hole of `region` (a Window): a cell of the copy's mask that is 0."""
@@ -141,33 +186,68 @@ class KeptFill:
             return
         with self.kept.lock:
             found = self.kept.get(blocks)
-            new = {}
-            for window in _merged(self._window(rectangle) for rectangle in
-                                  _rectangles([block for block in blocks if block not in found])):
-                new.update(self._filled(window))
-            self.kept.keep(new)
+            missing = [block for block in blocks if block not in found]
+            new = self._filled_anew(missing) if missing else {}
         self.blocks.update(found)
-        self.blocks.update(new)
+        self.blocks.update((block, new[block]) for block in missing)
 
-    def _window(self, rectangle):
+    def _filled_anew(self, blocks):
+        """{block: (values, valid)} of `blocks` and of the blocks that their fills fill alike, kept."""
+        data = self._data_around(blocks)
+        new = {block: self._as_copied(block) for block in blocks if not data.near(block)}
+        for window in _merged(self._window(rectangle, data) for rectangle in
+                              _rectangles([block for block in blocks if block not in new])):
+            new.update(self._filled((*window, data.exact(window))))
+        self.kept.keep(new)
+        return new
+
+    def _data_around(self, blocks):
+        """The _DataMap of the blocks around `blocks`, as far as their fills read and a block of those
+        fills reaches."""
+        top, left = (max(0, min(block[i] for block in blocks) - 2 * REACH) for i in (0, 1))
+        bottom, right = (max(block[i] for block in blocks) + 2 * REACH + 1 for i in (0, 1))
+        rows, cols = min(self.height, bottom * BLOCK) - top * BLOCK, min(self.width, right * BLOCK) - left * BLOCK
+        with reading(self.dem, *self.dem.under(self.height, self.width, top * BLOCK, left * BLOCK, rows, cols)):
+            mask = self.dataset.GetRasterBand(self.band_index).GetMaskBand().ReadAsArray(
+                left * BLOCK, top * BLOCK, cols, rows)   # a NaN where the mask has none counts as data: filled
+        return _DataMap(top, left, _any_per_block(mask > 0))
+
+    def _as_copied(self, block):
+        """(values, valid) of a block as the copy holds it: the fill of a block without data within reach."""
+        top, left, bottom, right = self._cells(block)
+        values, valid = self.copy.read(top, left, bottom - top, right - left)
+        return values.astype(np.float32), valid
+
+    def _window(self, rectangle, data):
         """(top, left, bottom, right, blocks) of the cells that filling the blocks of `rectangle` (in
-        blocks) copies: theirs and FILL_DISTANCE cells beyond, within the grid."""
-        top, left = self._cells(rectangle[:2])[:2]
-        bottom, right = self._cells((rectangle[2] - 1, rectangle[3] - 1))[2:]
-        return (*_grown(top, left, bottom, right, self.height, self.width),
-                self._blocks(top, left, bottom - top, right - left))
+        blocks) copies: theirs and those of the blocks with data within REACH of them (a fill reads no
+        other cell: the rest of the FILL_DISTANCE around them would be filled in vain)."""
+        top, left, bottom, right = rectangle
+        first_row, first_col = max(0, top - REACH), max(0, left - REACH)
+        rows, cols = np.nonzero(data.within(first_row, first_col, bottom + REACH, right + REACH))
+        if rows.size:
+            top, bottom = min(top, first_row + int(rows.min())), max(bottom, first_row + int(rows.max()) + 1)
+            left, right = min(left, first_col + int(cols.min())), max(right, first_col + int(cols.max()) + 1)
+        return (top * BLOCK, left * BLOCK, min(self.height, bottom * BLOCK), min(self.width, right * BLOCK),
+                [(row, col) for row in range(rectangle[0], rectangle[2]) for col in range(rectangle[1], rectangle[3])])
 
     def _filled(self, window):
-        """{block: (values, valid)} of the blocks of `window` (_window's), filled in a copy of its cells
-        in memory."""
-        top, left, bottom, right, blocks = window
+        """{block: (values, valid)} of the blocks of `window` (_window's, and the blocks whose fill reads
+        no data beyond it), filled in a copy of its cells in memory: those asked for, and the others of
+        it that hold a hole and are not kept yet, which a view after will not fill again."""
+        top, left, bottom, right, blocks, exact = window
         with reading(self.dem, *self.dem.under(self.height, self.width, top, left, bottom - top, right - left)):
             copy = gdal.Translate("", self.dataset, format="MEM", bandList=[self.band_index],
                                   outputType=gdal.GDT_Float32, srcWin=[left, top, right - left, bottom - top])
-            fill_holes(copy.GetRasterBand(1), IN_MEMORY)
-            values, valid = values_and_valid(copy.GetRasterBand(1), 0, 0, bottom - top, right - left)
+            band = copy.GetRasterBand(1)
+            holed = _any_per_block(band.GetMaskBand().ReadAsArray() == 0)
+            fill_holes(band, IN_MEMORY)
+            values, valid = values_and_valid(band, 0, 0, bottom - top, right - left)
+        first = (top // BLOCK, left // BLOCK)
+        spare = [(first[0] + r, first[1] + c) for r, c in zip(*np.nonzero(holed & exact))]
+        kept = self.kept.get(spare)
         filled = {}
-        for block in blocks:
+        for block in set(blocks) | {block for block in spare if block not in kept}:
             first_row, first_col, end_row, end_col = self._cells(block)
             cells = np.s_[first_row - top:end_row - top, first_col - left:end_col - left]
             filled[block] = values[cells].astype(np.float32), valid[cells]
@@ -175,6 +255,8 @@ class KeptFill:
 
     def read(self, row, col, rows, cols):
         """(values, valid) of a block of the region's cells, its holes filled where data lie near them."""
+        self._fill([block for block in self._blocks(row, col, rows, cols) if block in self._holed
+                    and block not in self.blocks])
         values, valid = self.copy.read(row, col, rows, cols)
         for block in self._blocks(row, col, rows, cols):
             if block in self.blocks:

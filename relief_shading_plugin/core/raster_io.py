@@ -111,6 +111,13 @@ class Elevations:
         with self._lock, self._from_dem(row, col, rows, cols):
             return values_and_valid(self.band, row, col, rows, cols)
 
+    def any_data(self, row, col, rows, cols):
+        """Whether a cell of a block holds data by the DEM's mask (a NaN where the mask has none counts)."""
+        if not self.missing:
+            return True
+        with self._lock, self._from_dem(row, col, rows, cols):
+            return bool(self.band.GetMaskBand().ReadAsArray(col, row, cols, rows).any())
+
     def valid(self, row, col, rows, cols):
         if not self.missing:
             return np.ones((rows, cols), bool)

@@ -194,6 +194,18 @@ def tiles_for_window(tiles, polygon):
     return needed
 
 
+def output_cells(rotation, tiles, tile, area):
+    """The cells of `area` (a Window of the grid) around those whose shading reads the output of lattice
+    tile (ty, tx), as a Window (bilinear sampling reads a lattice cell beyond each side, and a cell more
+    is kept for rounding); None where no cell of `area` reads it."""
+    u, v = ([k * axis.step - 1, k * axis.step + axis.output_size] for k, axis in zip(tile, (tiles, tiles.across)))
+    rows, cols = rotation.to_grid(*np.meshgrid(np.array(u, float), np.array(v, float), indexing="ij"))
+    top, left = max(area.row, math.floor(rows.min()) - 1), max(area.col, math.floor(cols.min()) - 1)
+    bottom = min(area.row + area.height, math.ceil(rows.max()) + 2)
+    right = min(area.col + area.width, math.ceil(cols.max()) + 2)
+    return Window(top, left, bottom - top, right - left) if top < bottom and left < right else None
+
+
 def area_windows(rotation, tiles, area, size):
     """(window, lattice polygon, tiles it needs) for the windows of `size` cells of `area`, a Window of
     the grid."""

@@ -4,7 +4,8 @@ TileShader runs the model: the network on the DEM turned onto the lattice, tile 
 by the blending ramps. The loop leaves the model to it: per window of the output grid (in the order
 of a plan's windows) it has the tiles the window needs shaded, blends them, turns the result back
 onto the grid, applies the tone and water, writes the window and forgets the tiles no later window
-needs.
+needs. A tile whose output no cell with data reads (open sea on a DEM whose sea is nodata) is left
+unshaded, zeros: its cells are nodata wherever written, so no pixel changes.
 """
 import collections
 import math
@@ -18,6 +19,7 @@ from .errors import Cancelled
 from .normalise import normalise_elevation
 from .raster_io import ShadingWriter
 from .sampling import sample, sample_axes
+from .tiling import output_cells
 
 
 AHEAD = 2   # tiles shaded ahead a thread, beyond those in the network, while a window is finished
@@ -46,15 +48,19 @@ class TileShader:
                        limits=self.z_range)
         return normalise_elevation(z, *self.z_range, *self.k_range)[None, None]
 
-    def shaded(self, schedule):
+    def shaded(self, schedule, area):
         """The shaded tiles of `schedule` (a list), in its order: the model's tiles_at_once in the network side
         by side (a single tile, as a small view's, on all threads), the next tiles' inputs prepared
         meanwhile, and as many shaded ahead while the caller finishes and writes a window (a tile's
-        shading is a few MB)."""
+        shading is a few MB). A tile whose output no cell of `area` (a Window of the grid) with data
+        reads comes out as zeros, neither read nor shaded."""
         at_once = min(self.model.tiles_at_once, len(schedule)) or 1
         network, ahead = threading.Semaphore(at_once), AHEAD * at_once + 1
 
         def shade(tile):
+            cells = output_cells(self.rotation, self.tiles, tile, area)
+            if cells is None or not self.elevations.any_data(cells.row, cells.col, cells.height, cells.width):
+                return np.zeros(self.weights.shape, np.float32)
             network_input = self.network_input(tile)
             with network:
                 return self.model.run(network_input, side_by_side=at_once > 1)[0, 0] * self.weights
@@ -104,9 +110,11 @@ def _finished(plan, elevations, window, shading):
     valid = elevations.valid(*block)
     if plan.tone is None:
         return shading, valid
-    rows = np.arange(window.row - 1, window.row + window.height + 1)
-    cols = np.arange(window.col - 1, window.col + window.width + 1)
-    shading = plan.tone.apply(shading, sample_axes(elevations.read, rows, cols, elevations.height, elevations.width))
+    if valid.any():   # a window of nodata (and water) reads no elevation: the holes there need no filling
+        rows = np.arange(window.row - 1, window.row + window.height + 1)
+        cols = np.arange(window.col - 1, window.col + window.width + 1)
+        shading = plan.tone.apply(shading, sample_axes(elevations.read, rows, cols, elevations.height,
+                                                       elevations.width))
     if plan.water is not None:
         ids = plan.water.ids(*block)
         water = ids > 0
@@ -115,11 +123,11 @@ def _finished(plan, elevations, window, shading):
     return shading, valid
 
 
-def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
+def _shade_windows(windows, shader, plan, elevations, writer, area, report):
     """The block loop: shade the tiles each window needs, write the window, forget spent tiles.
-    Windows are cells of the grid; the writer's raster starts at grid cell `origin` (row, col)."""
+    Windows are cells of the grid, those of `area`, where the writer's raster starts."""
     last_use = {tile: i for i, (_, _, needed) in enumerate(windows) for tile in needed}
-    tiles = shader.shaded(list(last_use))   # dicts keep the order of first need
+    tiles = shader.shaded(list(last_use), area)   # dicts keep the order of first need
     shaded, started = 0, time.perf_counter()
     try:
         for index, (window, polygon, needed) in enumerate(windows):
@@ -137,7 +145,7 @@ def _shade_windows(windows, shader, plan, elevations, writer, origin, report):
                         report.info(f"The first tile took {seconds:.2f} s: about {seconds * len(last_use):.0f} s "
                                     f"for all {len(last_use)} tiles on this computer.")
             shading, valid = _finished(plan, elevations, window, shader.on_grid(needed, polygon, window))
-            writer.write(window.shifted(-origin[0], -origin[1]), shading, valid)
+            writer.write(window.shifted(-area.row, -area.col), shading, valid)
             for tile in needed:
                 if last_use[tile] == index:
                     del shader.cache[tile]
@@ -155,7 +163,7 @@ def write_shading(plan, model, elevations, windows, path, area, report, colourin
         colouring.writer(path, grid, plan.projection, plan.metadata, elevations, plan.water, (area.row, area.col))
     try:
         shader = TileShader(model, elevations, plan.rotation, plan.tiles, plan.z_range, plan.k_range)
-        tile_count = _shade_windows(windows, shader, plan, elevations, writer, (area.row, area.col), report)
+        tile_count = _shade_windows(windows, shader, plan, elevations, writer, area, report)
         writer.commit()
     except BaseException:
         writer.discard()
