@@ -20,15 +20,20 @@ HELP = algorithm_help(
     COLOUR_ALGORITHM_PARAMETERS, [COLOUR_RELIEF, NEURAL_SHADING])
 
 
+def style_as_colour_relief(layer):
+    """Shows a colour relief layer as the colour image it is: red, green, blue and alpha, in Normal blend mode."""
+    renderer = QgsMultiBandColorRenderer(layer.dataProvider(), 1, 2, 3)
+    renderer.setAlphaBand(4)
+    layer.setRenderer(renderer)
+    layer.setBlendMode(QPainter.CompositionMode.CompositionMode_SourceOver)
+    layer.triggerRepaint()
+
+
 class ColourReliefStyle(QgsProcessingLayerPostProcessorInterface):
-    """Shows the result as the colour image it is: red, green, blue and alpha, in Normal blend mode."""
+    """Shows the result as the colour image it is, in Normal blend mode."""
 
     def postProcessLayer(self, layer, context, feedback):  # noqa: N802 (QGIS's name)
-        renderer = QgsMultiBandColorRenderer(layer.dataProvider(), 1, 2, 3)
-        renderer.setAlphaBand(4)
-        layer.setRenderer(renderer)
-        layer.setBlendMode(QPainter.CompositionMode.CompositionMode_SourceOver)
-        layer.triggerRepaint()
+        style_as_colour_relief(layer)
 
 
 class ColourAlgorithm(ShadeAlgorithm):

@@ -1,30 +1,36 @@
 """The dock "Neural hillshade view": while it is open, what the map canvas shows of a DEM is shaded at the
-canvas's resolution and drawn above the DEM, grey in Multiply, after each pan, zoom or change of a
-control. Each view is the algorithm's run with EXTENT = the canvas's extent and CELL_SIZE = its cells
-(live_view_geometry), made by core.shade_dem in a QgsTask (live_view_task) with one ShadingCache for
-the session; a newer view cancels an older one, which then never draws."""
+canvas's resolution and drawn above the DEM, grey in Multiply (or the colour relief of a colour table,
+in Normal), after each pan, zoom or change of a control. Each view is the algorithm's run with EXTENT =
+the canvas's extent and CELL_SIZE = its cells (live_view_geometry), made by core.shade_dem in a QgsTask
+(live_view_task) with one ShadingCache for the session; a newer view cancels an older one, which then
+never draws."""
 import os
 import shutil
 import tempfile
 
-from qgis.core import (QgsApplication, QgsDataProvider, QgsProject, QgsProviderRegistry, QgsRasterLayer,
-                       QgsSingleBandGrayRenderer)
+from qgis.core import (QgsApplication, QgsDataProvider, QgsMultiBandColorRenderer, QgsProject, QgsProviderRegistry,
+                       QgsRasterLayer, QgsSingleBandGrayRenderer)
 from qgis.gui import QgsDockWidget
 from qgis.PyQt.QtCore import QTimer, pyqtSignal
 from qgis.PyQt.QtWidgets import QFileDialog
 
-from .core import Report, ShadeOptions, ShadingCache, ShadingError, choose_model, parameter_named, shipped_models
+from .colour_algorithm import style_as_colour_relief
+from .core import (Report, ShadeOptions, ShadingCache, ShadingError, choose_model, load_colour_table, parameter_named,
+                   shipped_models)
 from .live_view_geometry import OutsideTheDem, canvas_view
 from .live_view_panel import TONES, LiveViewPanel
 from .live_view_task import TITLE, Shading, ShadingTask
 from .provider import NeuralHillshadeProvider
-from .shade_algorithm import grey_shading, style_as_shading
+from .shade_algorithm import style_as_shading
 
 LAYER_NAME = "Neural hillshade view"
-ALGORITHM = f"{NeuralHillshadeProvider.ID}:shade"
+ALGORITHM, COLOUR_ALGORITHM = f"{NeuralHillshadeProvider.ID}:shade", f"{NeuralHillshadeProvider.ID}:colour"
 QUIET_MS = 150   # changes closer together than this (a wheel zoom, typing) make one view, after the last
 KEPT_VIEWS = 100   # the views whose story is kept (the tests read it)
-CARRIED = ("cell_size", "azimuth", "k_min", "k_max", *TONES)   # the values "Open in the algorithm" carries over
+CARRIED = ("cell_size", "azimuth", "k_min", "k_max", "z_factor", *TONES)   # what "Open in the algorithm" carries
+# how a view layer is drawn, by whether it is a colour relief: its renderer, and the style that sets it
+STYLES = {False: (QgsSingleBandGrayRenderer, style_as_shading),
+          True: (QgsMultiBandColorRenderer, style_as_colour_relief)}
 
 
 def cache_folder():
@@ -136,7 +142,10 @@ class LiveView(QgsDockWidget):
         options = ShadeOptions(extent=view.extent, cell_size=view.cell_size, water=water, water_layer=water_layer,
                                **self.panel.values())
         model = choose_model(self.models, self.panel.model_name(), None, None, Report())
-        return Shading(dem.source(), output, model, options), view
+        colours = self.panel.colour_table()
+        # read here, so that a table that cannot be read is said before a view starts and the last one stays
+        table = None if colours is None else load_colour_table(colours)
+        return Shading(dem.source(), output, model, options, table), view
 
     def view_done(self, task):
         self.running = None
@@ -159,19 +168,20 @@ class LiveView(QgsDockWidget):
     def draw(self, task, dem):
         """The view's file becomes the view layer's source (the layer made above the DEM the first time)."""
         path = task.result.path
+        renderer, style = STYLES[task.shading.colours is not None]
         if self.layer is not None and self.layer_dem != dem.id():
             QgsProject.instance().removeMapLayer(self.layer.id())   # made above the DEM of the last view
         if self.layer is None:
             self.layer = QgsRasterLayer(path, LAYER_NAME, "gdal")
-            style_as_shading(self.layer)
+            style(self.layer)
             self.insert_above(dem, self.layer)
             self.layer_dem = dem.id()
             self.keep_the_view_out_of_the_dems()
         else:
             previous = self.layer.source()
             self.layer.setDataSource(path, LAYER_NAME, "gdal", QgsDataProvider.ProviderOptions())
-            if not isinstance(self.layer.renderer(), QgsSingleBandGrayRenderer):
-                self.layer.setRenderer(grey_shading(self.layer))
+            if not isinstance(self.layer.renderer(), renderer):   # grey after colour or back (QGIS keeps it)
+                style(self.layer)
             self.layer.triggerRepaint()
             self.remove_file(previous)
         result, warnings = task.result, task.report.warnings
@@ -204,7 +214,8 @@ class LiveView(QgsDockWidget):
         self.panel.dem.setExceptedLayerList([self.layer] if self.layer is not None else [])
 
     def algorithm_parameters(self):
-        """The algorithm's parameters that shade the current view: INPUT, EXTENT, CELL_SIZE, every control."""
+        """The algorithm's parameters that shade the current view: INPUT, EXTENT, CELL_SIZE, every control
+        (and COLOURS, for the colour relief's algorithm)."""
         shading, _ = self.shading(os.path.join(self.folder, "unused.tif"))
         dem, options = self.dem(), shading.options
         x_min, y_min, x_max, y_max = options.extent
@@ -215,6 +226,8 @@ class LiveView(QgsDockWidget):
                            if getattr(options, name) is not None})
         if self.panel.water.currentLayer() is not None:
             parameters["WATER"] = self.panel.water.currentLayer().id()
+        if shading.colours is not None:
+            parameters["COLOURS"] = self.panel.colour_table()
         return parameters
 
     def open_in_algorithm(self):
@@ -224,7 +237,8 @@ class LiveView(QgsDockWidget):
         except (ViewProblem, OutsideTheDem, ShadingError, ValueError) as problem:
             self.panel.status.setText(str(problem))
             return
-        self.dialog = processing.createAlgorithmDialog(ALGORITHM, parameters)
+        self.dialog = processing.createAlgorithmDialog(COLOUR_ALGORITHM if "COLOURS" in parameters else ALGORITHM,
+                                                       parameters)
         self.dialog.show()
 
     def choose_file_and_save(self):

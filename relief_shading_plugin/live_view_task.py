@@ -6,7 +6,7 @@ from typing import Optional
 
 from qgis.core import Qgis, QgsMessageLog, QgsProcessingFeedback, QgsTask
 
-from .core import Cancelled, ShadeOptions, ShadingError, shade_dem
+from .core import Cancelled, ColourTable, ShadeOptions, ShadingError, shade_dem
 from .shade_algorithm import FeedbackReport
 
 TITLE = "Neural Hillshade"
@@ -19,6 +19,7 @@ class Shading:
     output: str
     model: str
     options: ShadeOptions
+    colours: Optional[ColourTable] = None   # the colour relief in RGBA; None: the grey shading
 
 
 class TaskReport(FeedbackReport):
@@ -61,7 +62,7 @@ class ShadingTask(QgsTask):
         shading = self.shading
         try:
             self.result = shade_dem(shading.dem, shading.output, shading.model, shading.options, self.report,
-                                    cache=self.cache)
+                                    cache=self.cache, colours=shading.colours)
             self.outcome = "shaded"
         except Cancelled:
             self.outcome = "cancelled"

@@ -255,11 +255,11 @@ def test_scenario():
     view.dialog.close()
 
     asked = view.count
-    view.panel.k_fields["k_min"].setText("2")
+    view.panel.number_fields["k_min"].setText("2")
     yield from watch.until_ended(asked, "the view with K min 2 to end")
     report["bad_value"] = {"outcome": view.views[-1]["outcome"], "status": view.panel.status.text()}
     asked = view.count
-    view.panel.k_fields["k_min"].setText("")
+    view.panel.number_fields["k_min"].setText("")
     yield from watch.until_ended(asked, "the view with K min empty again to end")
 
     yield from watch_a_view_cancelled(view, watch)
