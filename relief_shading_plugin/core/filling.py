@@ -9,6 +9,9 @@ a hole where the view reads, each filled once and kept for the views after on th
 a view that reads no hole fills nothing; and a block with no data within FILL_DISTANCE of it (open
 sea), which the fill would leave as it is, is taken as it is."""
 import itertools
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from osgeo import gdal
@@ -22,6 +25,7 @@ REACH = FILL_DISTANCE // BLOCK   # blocks around a block where the data its fill
 KEPT_CELLS = 4096 * 4096   # a region of more cells is filled as a run fills it: its blocks are not kept
 MANY_WINDOWS = 16     # windows of blocks to fill, at most, before one window around them all
 IN_MEMORY = ["TEMP_FILE_DRIVER=MEM"]   # GDAL's work files of the fill: the same values, and no file
+HALVED = 8   # blocks to fill, at least, that two threads fill in halves (GDAL's fill takes one core)
 
 
 def values_and_valid(band, row, col, rows, cols):
@@ -83,6 +87,18 @@ def _spread(holding, reach):
     return holding
 
 
+def _halves(blocks):
+    """The blocks in two halves across the longer side of the rectangle around them, where there are two
+    cores to fill them and at least HALVED of them; else whole."""
+    if len(blocks) < HALVED or (os.cpu_count() or 1) < 2:
+        return [blocks]
+    spans = [max(block[axis] for block in blocks) - min(block[axis] for block in blocks) for axis in (0, 1)]
+    axis = spans.index(max(spans))
+    middle = sorted(block[axis] for block in blocks)[len(blocks) // 2]
+    return [part for part in ([block for block in blocks if block[axis] < middle],
+                              [block for block in blocks if block[axis] >= middle]) if part]
+
+
 def _cells_of(windows):
     return sum((bottom - top) * (right - left) for top, left, bottom, right, _ in windows)
 
@@ -142,13 +158,14 @@ class _DataMap:
         return self.data[max(0, top - row):max(0, bottom - row), max(0, left - col):max(0, right - col)]
 
     def exact(self, window):
-        """Per block of `window` ((top, left, bottom, right) cells, on blocks), whether its fill reads no
-        data beyond the window: filled in the window, it has the values of the whole raster's fill."""
-        rows = np.s_[window[0] // BLOCK - self.origin[0]:-(-window[2] // BLOCK) - self.origin[0]]
-        cols = np.s_[window[1] // BLOCK - self.origin[1]:-(-window[3] // BLOCK) - self.origin[1]]
+        """The blocks of `window` ((top, left, bottom, right) cells, on blocks) whose fill reads no data
+        beyond it: filled in the window, they have the values of the whole raster's fill."""
+        first = (window[0] // BLOCK, window[1] // BLOCK)
+        rows = np.s_[first[0] - self.origin[0]:-(-window[2] // BLOCK) - self.origin[0]]
+        cols = np.s_[first[1] - self.origin[1]:-(-window[3] // BLOCK) - self.origin[1]]
         beyond = self.data.copy()
         beyond[rows, cols] = False
-        return ~_spread(beyond, REACH)[rows, cols]
+        return {(first[0] + row, first[1] + col) for row, col in zip(*np.nonzero(~_spread(beyond, REACH)[rows, cols]))}
 
 
 class KeptFill:
@@ -163,6 +180,7 @@ class KeptFill:
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
         self.blocks = {}   # (block row, block col) -> (values, valid) of its cells, holes filled
         self._holed = set(self._holding(region))
+        self._reading = threading.Lock()   # GDAL lets one thread at a time read a dataset
 
     def _holding(self, region):
         """The blocks that hold a hole of `region` (a Window): a cell of the copy's mask that is 0."""
@@ -195,9 +213,16 @@ class KeptFill:
         """{block: (values, valid)} of `blocks` and of the blocks that their fills fill alike, kept."""
         data = self._data_around(blocks)
         new = {block: self._as_copied(block) for block in blocks if not data.near(block)}
-        for window in _merged(self._window(rectangle, data) for rectangle in
-                              _rectangles([block for block in blocks if block not in new])):
-            new.update(self._filled((*window, data.exact(window))))
+        windows = [window for half in _halves([block for block in blocks if block not in new])
+                   for window in _merged(self._window(rectangle, data) for rectangle in _rectangles(half))]
+        claimed = set(blocks)   # each block filled by one window: its own, or the first that fills it alike
+        for index, window in enumerate(windows):
+            spare = data.exact(window) - claimed
+            claimed |= spare
+            windows[index] = (*window, spare)
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            for filled in pool.map(self._filled, windows):
+                new.update(filled)
         self.kept.keep(new)
         return new
 
@@ -232,19 +257,19 @@ class KeptFill:
                 [(row, col) for row in range(rectangle[0], rectangle[2]) for col in range(rectangle[1], rectangle[3])])
 
     def _filled(self, window):
-        """{block: (values, valid)} of the blocks of `window` (_window's, and the blocks whose fill reads
-        no data beyond it), filled in a copy of its cells in memory: those asked for, and the others of
-        it that hold a hole and are not kept yet, which a view after will not fill again."""
-        top, left, bottom, right, blocks, exact = window
+        """{block: (values, valid)} of the blocks of `window` (_window's, and spare blocks of it whose fill
+        reads no data beyond it), filled in a copy of its cells in memory: those asked for, and the spare
+        ones that hold a hole and are not kept yet, which a view after will not fill again."""
+        top, left, bottom, right, blocks, spare = window
         with reading(self.dem, *self.dem.under(self.height, self.width, top, left, bottom - top, right - left)):
-            copy = gdal.Translate("", self.dataset, format="MEM", bandList=[self.band_index],
-                                  outputType=gdal.GDT_Float32, srcWin=[left, top, right - left, bottom - top])
+            with self._reading:
+                copy = gdal.Translate("", self.dataset, format="MEM", bandList=[self.band_index],
+                                      outputType=gdal.GDT_Float32, srcWin=[left, top, right - left, bottom - top])
             band = copy.GetRasterBand(1)
             holed = _any_per_block(band.GetMaskBand().ReadAsArray() == 0)
             fill_holes(band, IN_MEMORY)
             values, valid = values_and_valid(band, 0, 0, bottom - top, right - left)
-        first = (top // BLOCK, left // BLOCK)
-        spare = [(first[0] + r, first[1] + c) for r, c in zip(*np.nonzero(holed & exact))]
+        spare = [block for block in spare if holed[block[0] - top // BLOCK, block[1] - left // BLOCK]]
         kept = self.kept.get(spare)
         filled = {}
         for block in set(blocks) | {block for block in spare if block not in kept}:
