@@ -79,3 +79,13 @@ def test_a_name_that_is_neither_a_table_nor_a_file(tmp_path):
     with pytest.raises(ShadingError, match=r"^COLOURS swis is neither a shipped colour table \(grey, hypsometric, "
                                            r"swiss\) nor a file"):
         load_colour_table("swis")
+
+
+def test_a_table_is_read_once_per_version_of_its_file(tmp_path):
+    """The live view reads its table for every view: the same file gives the same table (whose look-up
+    table is then made once), the file rewritten its new colours."""
+    path = written(tmp_path / "t.csv", f"0, 0, {', '.join(map(str, RED))}\n1, 1, {', '.join(map(str, BLUE))}\n")
+    table = load_colour_table(path)
+    assert load_colour_table(path) is table and load_colour_table("swiss") is load_colour_table("swiss")
+    written(tmp_path / "t.csv", f"0, 0, {', '.join(map(str, BLUE))}\n1, 1, {', '.join(map(str, RED))}\n# swapped\n")
+    np.testing.assert_array_equal(at(load_colour_table(path), 1, 0), BLUE)

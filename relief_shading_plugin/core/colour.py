@@ -6,6 +6,7 @@ shades (shade_dem with colours) or from a shading given (colour_shading).
 """
 import os
 import time
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,16 +28,24 @@ from .windows import Window, cut
 WARP_NODATA = -1e30   # the warped DEM's cells beyond the DEM
 
 
+# each table's look-up table, each cell's four bytes as one number (a window is one take), made once for
+# as long as the table lives: once for all the runs of a table read once (the live view's views)
+_LOOKUPS = weakref.WeakKeyDictionary()
+
+
+def _packed_lookup(table):
+    packed = _LOOKUPS.get(table)
+    if packed is None:
+        packed = _LOOKUPS[table] = table.lookup().view(np.uint32).reshape(-1)
+    return packed
+
+
 class Colouring:
     """A colour table (colour_tables.ColourTable) over the elevations `z_range` of a run: plain values
-    that travel to other processes; each makes its look-up table once."""
+    that travel to other processes; each makes the table's look-up table once."""
 
     def __init__(self, table, z_range):
         self.table, self.z_range = table, (float(z_range[0]), float(z_range[1]))
-        self._packed = None
-
-    def __getstate__(self):
-        return {**self.__dict__, "_packed": None}
 
     @property
     def metadata(self):
@@ -46,9 +55,8 @@ class Colouring:
     def rgba(self, levels, elevations, water=None):
         """(rows, cols, 4) bytes of the cells of grey `levels` (bytes, 0: no data, clear) at `elevations`
         (metres, held within the range), the cells of `water` (booleans) in the table's water colour."""
-        if self._packed is None:   # each cell's four bytes as one number: a window is one take
-            self._packed = self.table.lookup().view(np.uint32).reshape(-1)
-        steps = len(self._packed) // GREY_LEVELS
+        packed = _packed_lookup(self.table)
+        steps = len(packed) // GREY_LEVELS
         low, high = self.z_range
         step = np.float32(elevations) - np.float32(low)
         if high > low:
@@ -60,7 +68,7 @@ class Colouring:
         index = step.astype(np.int32)
         index *= GREY_LEVELS
         index += levels
-        rgba = self._packed.take(index).view(np.uint8).reshape(*levels.shape, 4)
+        rgba = packed.take(index).view(np.uint8).reshape(*levels.shape, 4)
         if water is not None and self.table.water is not None:
             rgba[water] = (*self.table.water, 255)
         return rgba

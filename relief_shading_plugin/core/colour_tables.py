@@ -5,6 +5,7 @@ highest, up), read from an image drawn as the paper draws it or from colour refe
 run's look-up table, made once, which gives a colour to every grey level and step of elevation.
 """
 import csv
+import functools
 import os
 from dataclasses import dataclass
 from typing import Optional
@@ -20,6 +21,7 @@ TABLE_CELLS = 129        # a side of the table that scattered reference points f
 IDW_POWER = 2            # inverse-distance weighting: weights fall with the square of the distance
 ELEVATION_STEPS = 1024   # of the look-up table: a step is under a thousandth of the range
 GREY_LEVELS = 256        # the shading's bytes: 0 no data, 1 darkest (grey 0) to 255 white (grey 1)
+TABLES_KEPT = 8          # tables a process keeps, the last read
 HEADER = ["grey", "elevation", "red", "green", "blue"]
 ROW_RULE = ("each row is grey, elevation, red, green, blue: grey and elevation from 0 to 1, colours from 0 to 255 "
             "(or water, red, green, blue)")
@@ -71,6 +73,14 @@ def read_colour_table(colours):
     if not os.path.isfile(path):
         raise ShadingError(f"{named('colours')} {colours} is neither a shipped colour table ({', '.join(shipped)}) "
                            "nor a file: give one of those names, or a PNG or CSV file of your own.")
+    version = os.stat(path)
+    return _read_file(path, os.path.abspath(path), version.st_mtime_ns, version.st_size)
+
+
+@functools.lru_cache(maxsize=TABLES_KEPT)
+def _read_file(path, *version):
+    """The table of the file at `path`, read once per `version` (where it is, its time and size): the runs
+    after (the live view's views) take the same table, and so its look-up table as made (colour.py)."""
     name = os.path.splitext(os.path.basename(path))[0]
     if path.lower().endswith(".csv"):
         return from_reference_points(name, *_reference_points(path))
