@@ -355,10 +355,14 @@ def test_the_detail_gain_starts_as_the_broad_unets_shading_and_turns_the_detail_
         network(Config(detail_gain=4, broad_unet=False), (0.0, 1000.0))
 
 
-def test_the_detail_drawer_starts_as_the_shading_it_is_given_and_draws_only_where_the_output_needs_it():
+@pytest.mark.parametrize("pointwise", [False, True])
+def test_the_detail_drawer_starts_as_the_shading_it_is_given_and_draws_only_where_the_output_needs_it(pointwise):
     """Zero at first (the gained network's shading exactly); once drawing, its output on the tile's
     central crop is the same whether it draws the whole tile (training) or only the crop (export)."""
-    drawing, plain = (network(Config(detail_gain=4, draw=draw), (0.0, 1000.0)).eval() for draw in (6, 0))
+    drawing, plain = (network(Config(detail_gain=4, draw=draw, draw_pointwise=pointwise), (0.0, 1000.0)).eval()
+                      for draw in (6, 0))
+    kernels = {m.kernel_size for m in drawing.drawer.net if isinstance(m, torch.nn.Conv2d)}
+    assert kernels == ({(1, 1)} if pointwise else {(3, 3), (1, 1)})
     plain.load_state_dict({k: v for k, v in drawing.state_dict().items() if not k.startswith("drawer.")})
     z = torch.from_numpy(np.cumsum(np.random.default_rng(6).normal(size=(1, 1, 256, 256)), 2).astype(np.float32)) / 50
     with torch.no_grad():

@@ -48,6 +48,7 @@ class Config:
     detail_mix: bool = True        # detail from a learnt mix of the Lambert features (SlopeShading)
     broad_unet: bool = True        # with detail_mix: the U-Net's shading blurred to 80 m, all detail from the mix
     draw: int = 0                  # filters of the nonlinear detail stage at the output's cells (0: none; detail.py)
+    draw_pointwise: bool = False   # the drawer's convolutions 1 x 1: each cell from its own features
     detail_gain: int = 0           # filters of the detail's gain per cell, adapting to the input (0: none)
     train_mix: bool = True         # False: the light mix stays at its least-squares fit
     detail_weight: float = 6.0     # weight of the band-passed (sigma 1 - 8 cells) error in the loss

@@ -67,14 +67,19 @@ class DetailDrawer(nn.Module):
     """shading + a correction that a small nonlinear network draws at each cell from the Lambert
     shadings, the shading so far, its edge band (finer than 2 cells) and the curvatures. Few weights
     that see only 7 cells around each: what it learns is about local forms, which other terrain has
-    too. Its last convolution starts at zero, so it starts as the shading it is given."""
+    too. Its last convolution starts at zero, so it starts as the shading it is given.
 
-    def __init__(self, lights, filters, padding_mode):
+    `pointwise`: 1 x 1 convolutions, a function of each cell's features alone (their blurs give them
+    their context): a third of the cost, since onnxruntime runs 3 x 3 convolutions of few channels
+    over every cell slowly."""
+
+    def __init__(self, lights, filters, padding_mode, pointwise=False):
         super().__init__()
         layers, c_in = [], lights + 2 + len(CURVATURE_SIGMAS)
         for dilation in DRAWER_DILATIONS:
-            layers += [nn.Conv2d(c_in, filters, 3, padding=dilation, dilation=dilation, padding_mode=padding_mode),
-                       nn.ReLU(inplace=True)]
+            layer = nn.Conv2d(c_in, filters, 1) if pointwise else \
+                nn.Conv2d(c_in, filters, 3, padding=dilation, dilation=dilation, padding_mode=padding_mode)
+            layers += [layer, nn.ReLU(inplace=True)]
             c_in = filters
         last = nn.Conv2d(filters, 1, 1)
         nn.init.zeros_(last.weight)

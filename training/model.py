@@ -128,7 +128,7 @@ class SlopeShading(nn.Module):
 
     def __init__(self, channels=(16, 16, 32, 32, 64, 64), max_dropout=0.2, gain=100.0, lights=(),
                  upsampling="nearest", detail_mix=False, coarse=False, broad=False, draw=0, padding_mode="zeros",
-                 detail_gain=0):
+                 detail_gain=0, draw_pointwise=False):
         super().__init__()
         if broad and not detail_mix:
             raise ValueError("broad (the U-Net draws only the broad forms) needs detail_mix for the detail")
@@ -152,7 +152,7 @@ class SlopeShading(nn.Module):
             nn.init.zeros_(self.mix.bias)
             with torch.no_grad():
                 self.mix.weight[0, 0] = 1.0
-        self.drawer = DetailDrawer(1 + len(self.lights), draw, padding_mode) if draw else None
+        self.drawer = DetailDrawer(1 + len(self.lights), draw, padding_mode, draw_pointwise) if draw else None
         if detail_gain and not broad:
             raise ValueError("detail_gain scales the detail of the light mix: it needs broad and detail_mix")
         self.detail_gain = DetailGain(1 + len(self.lights), detail_gain, padding_mode) if detail_gain else None
@@ -195,7 +195,7 @@ def network(cfg, z_range):
     if cfg.slope_features:
         return SlopeShading(cfg.channels, cfg.max_dropout, (z_range[1] - z_range[0]) / cfg.cell_size, cfg.lights,
                             cfg.upsampling, cfg.detail_mix, cfg.coarse_unet, cfg.broad_unet, cfg.draw, cfg.padding,
-                            cfg.detail_gain)
+                            cfg.detail_gain, cfg.draw_pointwise)
     if len(cfg.channels) != LEVELS + 1 or cfg.coarse_unet:
         raise ValueError(f"The plain U-Net has {LEVELS + 1} full-resolution levels: channels {list(cfg.channels)}")
     return UNet(cfg.channels, cfg.max_dropout, upsampling=cfg.upsampling, padding_mode=cfg.padding)
