@@ -4,7 +4,8 @@ The plan is made once, by this process; its one scan of the elevations runs as t
 of the raster. The area is then cut into blocks along the plan's tile lattice (core.lattice_blocks:
 few tiles shaded by two blocks), and each task shades one block with the core (shade_area): it opens
 the DEM itself, reads only the cells its tiles need and writes the block as a GeoTIFF into the run's
-folder beside OUTPUT, which every worker must reach (one file system, shared). The COG's overviews
+folder beside OUTPUT, which every worker must reach (one file system, shared); for the colour relief
+it colours the block as it shades it, with the plan's one Colouring, in RGBA. The COG's overviews
 are tasks too, a square each, run as soon as the blocks they read are shaded (cog.make_square). A
 worker lost in the middle of a task costs only that task: the scheduler gives it to another worker,
 which writes the same block.
@@ -23,7 +24,7 @@ from osgeo import gdal
 from relief_shading_plugin.core import (SHELL, Window, cut, gdal_exceptions, lattice_blocks, load_model, naming,
                                         scan_block, shade_area)
 
-from .cog import make_square, overview_count, squares
+from .cog import RGBA, make_square, overview_count, squares
 
 # By default the blocks follow the tile lattice (core.lattice_blocks): as few tiles shaded twice as keep
 # every worker busy. --block-size cuts square blocks instead, and the scan in blocks of that size too.
@@ -65,20 +66,20 @@ def _scan_task(source, band, area):
         return scan_block(source, band, area)
 
 
-def _shade_task(plan, area, path, device):
+def _shade_task(plan, area, path, device, colouring=None):
     gdal.SetCacheMax(GDAL_CACHE)
     started = time.perf_counter()
     with naming(SHELL):
-        path, tiles = shade_area(plan, _model(plan.model_path, device), area, path)
+        path, tiles = shade_area(plan, _model(plan.model_path, device), area, path, colouring=colouring)
     return {"path": path, "tiles": tiles, "seconds": time.perf_counter() - started,
             "worker": get_worker().address, "peak_rss_mb": _peak_rss_mb()}
 
 
-def _square_task(square, parts, whole, overviews, folder, *blocks):
+def _square_task(square, parts, whole, overviews, folder, *blocks, bands=1):
     """A square's overviews, once the blocks it reads (`blocks`, their results) are shaded."""
     gdal.SetCacheMax(GDAL_CACHE)
     with gdal_exceptions():
-        made = make_square(square, parts, whole, overviews, folder)
+        made = make_square(square, parts, whole, overviews, folder, bands)
     return dict(made, worker=get_worker().address, peak_rss_mb=_peak_rss_mb())
 
 
@@ -98,9 +99,9 @@ class ClusterRun(contextlib.ExitStack):
     def client(self):
         return self.enter_context(connect(*self.where))
 
-    def _submit(self, name, function, index, args, dependencies=(), priority=0):
+    def _submit(self, name, function, index, args, dependencies=(), priority=0, **keywords):
         return self.client.submit(function, *args, *dependencies, key=f"neural-hillshade-{name}-{self.run}-{index}",
-                                  retries=RETRIES, priority=priority)
+                                  retries=RETRIES, priority=priority, **keywords)
 
     def _gather(self, futures, cells):
         """Yield (arguments, result) of each future of {future: arguments} as it finishes, with progress by
@@ -157,11 +158,11 @@ class ClusterRun(contextlib.ExitStack):
                         f"{max(b.width for b in blocks)} cells ({shaded} tiles where one process shades "
                         f"{plan.tile_count}: x{shaded / max(plan.tile_count, 1):.3f})")
 
-    def shade_blocks(self, plan, folder):
-        """Shade the plan's area in blocks into GeoTIFFs in `folder`, and the overviews of the COG in squares
-        as soon as the blocks they read are shaded. Returns ([(block, file)] in grid order, [(square, its
-        overviews: cog.make_square)]). A block without data is left out: its cells are nodata however they
-        shade."""
+    def shade_blocks(self, plan, folder, colouring=None):
+        """Shade the plan's area in blocks into GeoTIFFs in `folder` (with `colouring`, a core.Colouring over
+        the plan's elevations: the colour relief in RGBA), and the overviews of the COG in squares as soon
+        as the blocks they read are shaded. Returns ([(block, file)] in grid order, [(square, its overviews:
+        cog.make_square)]). A block without data is left out: its cells are nodata however they shade."""
         workers, area = self.workers(), plan.area
         blocks, described = self._blocks(plan, workers)
         # an extent wholly without data still makes one block: the mosaic takes its band from the blocks
@@ -171,16 +172,16 @@ class ClusterRun(contextlib.ExitStack):
                          + (f" ({_count(empty, 'block')} without data left empty)." if empty else "."))
         shaded = [(block, os.path.join(folder, f"block_{block.row}_{block.col}.tif")) for block in areas]
         order = sorted(range(len(shaded)), key=lambda index: shaded[index][0].size, reverse=True)
-        futures = {self._submit("block", _shade_task, rank, (plan, shaded[index][0], shaded[index][1], self.device),
+        futures = {self._submit("block", _shade_task, rank, (plan, *shaded[index], self.device, colouring),
                                 priority=-rank): ("block", shaded[index][0]) for rank, index in enumerate(order)}
         block_futures = {block: future for future, (_, block) in futures.items()}
         parts = [(block.shifted(-area.row, -area.col), path) for block, path in shaded]
-        overviews = overview_count(area.height, area.width)
+        overviews, bands = overview_count(area.height, area.width), 1 if colouring is None else RGBA
         for index, (square, meeting, whole) in enumerate(squares(area.height, area.width, parts)):
             needed = [block_futures[part.shifted(area.row, area.col)] for part, _ in meeting]
             # after every block: a square waits for its blocks, and the blocks go first where workers are free
             futures[self._submit("overviews", _square_task, index, (square, meeting, whole, overviews, folder),
-                                 needed, priority=-len(order) - index)] = ("square", square)
+                                 needed, priority=-len(order) - index, bands=bands)] = ("square", square)
         started, tiles, peak, made, last_block = time.perf_counter(), 0, {}, [], None
         cells = {"block": lambda block: block.size, "square": lambda square: 0}
         for (kind, window), result in self._gather(futures, lambda args: cells[args[0]](args[1])):

@@ -9,6 +9,12 @@ tiles of the first SQUARE_LEVELS overviews, and hands back the sums behind its s
 few cells of the smaller overviews follow from those sums. Then tiff.write_cog copies every tile's
 bytes into the COG's layout. An overview cell is the mean of the cells with data under it (rounded,
 nodata 0 where there are none), the same whichever square or worker made it.
+
+The grey shading has one band, grey levels with 0 for no data; the colour relief four, red, green, blue
+and alpha, pixel-interleaved in each tile as GDAL's COG driver writes RGBA, the alpha band saying where
+there is data (its transparent cells are 0 in every band, as the core writes them). Its overview cells
+are the means of the colours under them with data, so that a cell at the edge of no data keeps its
+colour, not darkened by transparent black.
 """
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -24,15 +30,18 @@ from .tiff import STRUCTURE, read_ifds, tile_spans, write_cog
 TILE = 256              # cells a side of the COG's tiles: those of the core's GeoTIFF
 SQUARE_LEVELS = 4       # overviews a square makes (at most 4: its sums are of 16 bits)
 SQUARE = TILE << SQUARE_LEVELS   # so that each overview of a square starts on a tile
-THREADS = 8             # squares made at once in one process (a square holds about 100 MB)
+THREADS = 8             # squares made at once in one process (a square holds up to 170 MB, 250 MB in RGBA)
 LARGEST_OVERVIEW = 512  # overviews halve the raster until it fits in this many cells a side
 PART_OPTIONS = ["TILED=YES", f"BLOCKXSIZE={TILE}", f"BLOCKYSIZE={TILE}", "COMPRESS=DEFLATE", "ZLEVEL=1",
                 "PREDICTOR=2", "BIGTIFF=IF_SAFER"]
-SOURCE = ('<SimpleSource><SourceFilename relativeToVRT="0">{path}</SourceFilename><SourceBand>1</SourceBand>'
+RGBA = 4
+RGBA_OPTIONS = ["PHOTOMETRIC=RGB", "ALPHA=YES"]   # ExtraSamples: unassociated alpha
+SOURCE = ('<SimpleSource><SourceFilename relativeToVRT="0">{path}</SourceFilename><SourceBand>{band}</SourceBand>'
           '<SrcRect xOff="0" yOff="0" xSize="{width}" ySize="{height}"/>'
           '<DstRect xOff="{col}" yOff="{row}" xSize="{width}" ySize="{height}"/></SimpleSource>')
 COMPRESSION, PREDICTOR, DEFLATE, HORIZONTAL = 259, 317, 8, 2
-OVERVIEW_TAGS = {258, COMPRESSION, 262, 277, 284, PREDICTOR, 339, 42113}   # sample format, compression, nodata
+# the samples (bits, photometric, count, planar configuration, extra samples, format), compression, nodata
+OVERVIEW_TAGS = {258, COMPRESSION, 262, 277, 284, PREDICTOR, 338, 339, 42113}
 
 
 def overview_count(height, width):
@@ -74,44 +83,55 @@ def squares(height, width, parts):
     return planned
 
 
-def _halve(sums, counts):
-    """The sums and counts of cells with data under each cell of the next overview."""
-    rows, cols = sums.shape
-    padded = [np.pad(a, ((0, rows % 2), (0, cols % 2))) for a in (sums, counts)]
-    return [a[0::2, 0::2] + a[1::2, 0::2] + a[0::2, 1::2] + a[1::2, 1::2] for a in padded]
+def _halve(sums, counts, kind):
+    """The sums (bands, rows, cols) and counts (rows, cols) of cells with data under each cell of the next
+    overview, in numbers of `kind`."""
+    rows, cols = counts.shape
+    halved = []
+    for a in (sums, counts):
+        if rows % 2 or cols % 2:
+            a = np.pad(a, [(0, 0)] * (a.ndim - 2) + [(0, rows % 2), (0, cols % 2)])
+        halved.append(a[..., 0::2, 0::2].astype(kind) + a[..., 1::2, 0::2] + a[..., 0::2, 1::2] + a[..., 1::2, 1::2])
+    return halved
 
 
 def _means(sums, counts):
-    """Rounded means of the cells with data (half up, in whole numbers), 0 where none has data."""
-    sums, counts = sums.astype(np.int64), counts.astype(np.int64)
-    return np.where(counts > 0, (2 * sums + counts) // np.maximum(2 * counts, 1), 0).astype(np.uint8)
+    """Rounded means of the cells with data (half up, in whole numbers), 0 where none has data; a band
+    at a time, so that a square of RGBA holds little more than one of grey."""
+    counts = counts.astype(np.int64)
+    data, twice = counts > 0, np.maximum(2 * counts, 1)
+    return np.stack([np.where(data, (2 * band.astype(np.int64) + counts) // twice, 0).astype(np.uint8)
+                     for band in sums])
 
 
 def _write_part(path, values):
-    part = gdal.GetDriverByName("GTiff").Create(path, values.shape[1], values.shape[0], 1, gdal.GDT_Byte, PART_OPTIONS)
-    part.GetRasterBand(1).WriteArray(values)
+    """A part of (bands, rows, cols) bytes: grey, or RGBA."""
+    bands, rows, cols = values.shape
+    part = gdal.GetDriverByName("GTiff").Create(path, cols, rows, bands, gdal.GDT_Byte,
+                                                PART_OPTIONS + (RGBA_OPTIONS if bands == RGBA else []))
+    part.WriteRaster(0, 0, cols, rows, np.ascontiguousarray(values), band_list=list(range(1, bands + 1)))
     part = None
     return path
 
 
-def make_square(square, parts, whole, overviews, folder):
-    """Read the square's cells from its parts and write its tiles of the first overviews (and of the full
-    resolution where `whole`) into `folder`. Returns {"files": {level: file}, "sums", "counts"}: the sums
-    and counts under its smallest overview, where smaller overviews follow."""
-    values = np.zeros((square.height, square.width), np.uint8)
+def make_square(square, parts, whole, overviews, folder, bands=1):
+    """Read the square's cells from its parts (of `bands` bands) and write its tiles of the first overviews
+    (and of the full resolution where `whole`) into `folder`. Returns {"files": {level: file}, "sums",
+    "counts"}: the sums and counts under its smallest overview, where smaller overviews follow."""
+    values = np.zeros((bands, square.height, square.width), np.uint8)
     for part, path in parts:
         top, left = max(part.row, square.row), max(part.col, square.col)
         bottom = min(part.row + part.height, square.row + square.height)
         right = min(part.col + part.width, square.col + square.width)
-        dataset = gdal.Open(path)   # held while its band reads
-        values[top - square.row:bottom - square.row, left - square.col:right - square.col] = \
-            dataset.GetRasterBand(1).ReadAsArray(left - part.col, top - part.row, right - left, bottom - top)
+        values[:, top - square.row:bottom - square.row, left - square.col:right - square.col] = \
+            gdal.Open(path).ReadAsArray(left - part.col, top - part.row, right - left, bottom - top)
     name = os.path.join(folder, f"square_{square.row}_{square.col}_level_{{}}.tif")
     files = {0: _write_part(name.format(0), values)} if whole else {}
-    # 16 bits hold the sums under a cell of the fourth overview (255 x 256) and their counts
-    sums, counts = values.astype(np.uint16), (values > 0).astype(np.uint16)
+    # data where the last band is not 0: the grey, or alpha. 16 bits hold the sums under a cell of the
+    # fourth overview (255 x 256) and their counts
+    sums, counts = values, values[-1] > 0
     for level in range(1, min(SQUARE_LEVELS, overviews) + 1):
-        sums, counts = _halve(sums, counts)
+        sums, counts = _halve(sums, counts, np.uint16)
         files[level] = _write_part(name.format(level), _means(sums, counts))
     smaller = overviews > SQUARE_LEVELS
     return {"files": files, "sums": sums if smaller else None, "counts": counts if smaller else None}
@@ -122,15 +142,16 @@ def _smaller_overviews(made, height, width, overviews, folder):
     if overviews <= SQUARE_LEVELS:
         return {}
     shape = (-(-height >> SQUARE_LEVELS), -(-width >> SQUARE_LEVELS))
-    sums, counts = np.zeros(shape, np.int64), np.zeros(shape, np.int64)
+    bands = len(made[0][1]["sums"])
+    sums, counts = np.zeros((bands, *shape), np.int64), np.zeros(shape, np.int64)
     for square, result in made:
         top, left = square.row >> SQUARE_LEVELS, square.col >> SQUARE_LEVELS
-        rows, cols = result["sums"].shape
-        sums[top:top + rows, left:left + cols] = result["sums"]
+        rows, cols = result["counts"].shape
+        sums[:, top:top + rows, left:left + cols] = result["sums"]
         counts[top:top + rows, left:left + cols] = result["counts"]
     files = {}
     for level in range(SQUARE_LEVELS + 1, overviews + 1):
-        sums, counts = _halve(sums, counts)
+        sums, counts = _halve(sums, counts, np.int64)
         files[level] = _write_part(os.path.join(folder, f"overview_{level}.tif"), _means(sums, counts))
     return files
 
@@ -173,21 +194,29 @@ def _level_tiles(level, height, width, parts, made, smaller, spans):
     return width, height, tiles
 
 
+def _describe_bands(dataset, source):
+    """Each band of `dataset` as that of `source` is: its nodata (the grey's), colour and description."""
+    for index in range(1, source.RasterCount + 1):
+        band, theirs = dataset.GetRasterBand(index), source.GetRasterBand(index)
+        if theirs.GetNoDataValue() is not None:
+            band.SetNoDataValue(theirs.GetNoDataValue())
+        band.SetColorInterpretation(theirs.GetColorInterpretation())
+        band.SetDescription(theirs.GetDescription())
+
+
 def _template(reference, height, width, path):
     """The tags of the COG besides its structure, from a GeoTIFF without tiles that GDAL writes with the
-    georeference, metadata and band of `reference` (the shading, or the VRT of its blocks)."""
+    georeference, metadata and bands of `reference` (the shading or colour relief, or the VRT of its blocks)."""
     source = gdal.Open(reference)
-    template = gdal.GetDriverByName("GTiff").Create(path, width, height, 1, gdal.GDT_Byte,
-                                                    PART_OPTIONS + ["SPARSE_OK=TRUE"])
+    bands = source.RasterCount
+    template = gdal.GetDriverByName("GTiff").Create(path, width, height, bands, gdal.GDT_Byte, PART_OPTIONS +
+                                                    (RGBA_OPTIONS if bands == RGBA else []) + ["SPARSE_OK=TRUE"])
     template.SetGeoTransform(source.GetGeoTransform())
     if source.GetProjection():
         template.SetProjection(source.GetProjection())
     template.SetMetadata(source.GetMetadata())
-    band, theirs = template.GetRasterBand(1), source.GetRasterBand(1)
-    band.SetNoDataValue(theirs.GetNoDataValue())
-    band.SetColorInterpretation(theirs.GetColorInterpretation())
-    band.SetDescription(theirs.GetDescription())
-    band = template = None
+    _describe_bands(template, source)
+    template = None
     tags = {tag: value for tag, value in read_ifds(path)[0].items() if tag not in STRUCTURE}
     return tags, {tag: value for tag, value in tags.items() if tag in OVERVIEW_TAGS}
 
@@ -217,32 +246,30 @@ def write_here(shading, output, folder, progress):
     parts = [(Window(0, 0, source.RasterYSize, source.RasterXSize), shading)]
     planned, overviews = squares(source.RasterYSize, source.RasterXSize, parts), \
         overview_count(source.RasterYSize, source.RasterXSize)
-    source = None
+    bands, source = source.RasterCount, None
     with ThreadPoolExecutor(min(os.cpu_count() or 1, THREADS)) as pool:
-        made = list(pool.map(lambda plan: (plan[0], make_square(*plan, overviews, folder)), planned))
+        made = list(pool.map(lambda plan: (plan[0], make_square(*plan, overviews, folder, bands)), planned))
     assemble(shading, parts, made, output, folder, progress)
 
 
-def mosaic(plan, blocks, path):
+def mosaic(plan, blocks, path, metadata=None):
     """A VRT at `path` of the plan's area from its shaded blocks, [(block, GeoTIFF)] (Windows of the
-    grid), each at its cells (whole cell offsets, never worked out again from coordinates); the band as
-    the blocks have it."""
+    grid), each at its cells (whole cell offsets, never worked out again from coordinates); the bands as
+    the blocks have them, the plan's metadata and `metadata` (the colour relief's)."""
     first = gdal.Open(blocks[0][1])
-    template = first.GetRasterBand(1)
     grid = plan.area_grid(plan.area)
     vrt = gdal.GetDriverByName("VRT").Create(path, grid.width, grid.height, 0)
     vrt.SetGeoTransform(grid.geotransform)
     if plan.projection:
         vrt.SetProjection(plan.projection)
-    vrt.SetMetadata(plan.metadata)
-    vrt.AddBand(template.DataType)
-    band = vrt.GetRasterBand(1)
-    band.SetNoDataValue(template.GetNoDataValue())
-    band.SetColorInterpretation(template.GetColorInterpretation())
-    band.SetDescription(template.GetDescription())
-    for index, (block, file) in enumerate(blocks):
-        band.SetMetadataItem(f"source_{index}", SOURCE.format(path=escape(file), width=block.width,
-                                                              height=block.height, col=block.col - plan.area.col,
-                                                              row=block.row - plan.area.row), "new_vrt_sources")
+    vrt.SetMetadata({**plan.metadata, **(metadata or {})})
+    for number in range(1, first.RasterCount + 1):
+        vrt.AddBand(first.GetRasterBand(number).DataType)
+        for index, (block, file) in enumerate(blocks):
+            vrt.GetRasterBand(number).SetMetadataItem(
+                f"source_{index}", SOURCE.format(path=escape(file), band=number, width=block.width,
+                                                 height=block.height, col=block.col - plan.area.col,
+                                                 row=block.row - plan.area.row), "new_vrt_sources")
+    _describe_bands(vrt, first)
     vrt.FlushCache()
     return path

@@ -72,6 +72,28 @@ def cut_short(path, kept=0):
     return str(path)
 
 
+def rgba_levels(path):
+    """Every level of an RGBA COG as (4, rows, cols), the full resolution first."""
+    dataset = gdal.Open(str(path))   # held while its bands read
+    bands = [dataset.GetRasterBand(number) for number in range(1, 5)]
+    return [dataset.ReadAsArray()] + [np.stack([band.GetOverview(index).ReadAsArray() for band in bands])
+                                      for index in range(bands[0].GetOverviewCount())]
+
+
+def under_cells(values, level):
+    """The sums of `values` ((rows, cols), or (bands, rows, cols)) under each cell of overview `level`:
+    2^level cells a side, fewer at the right and bottom edges."""
+    starts = [np.arange(0, size, 2 ** level) for size in values.shape[-2:]]
+    return np.add.reduceat(np.add.reduceat(values.astype(np.int64), starts[0], axis=-2), starts[1], axis=-1)
+
+
+def overview_cells(levels, level, data=None):
+    """The cells of overview `level` of a COG: the mean of the cells with data under each (`data`, by
+    default those not 0; of RGBA, those whose alpha is not 0), rounded half up; 0 where none has data."""
+    data = levels > 0 if data is None else data
+    sums, counts = under_cells(np.where(data, levels, 0), level), under_cells(data, level)
+    return np.where(counts > 0, np.floor(sums / np.maximum(counts, 1) + 0.5), 0)
+
 
 # A preview (EXTENT) shades its cells as the whole run does, to within this many grey levels at most and
 # on average: where the whole run blends two tiles, the preview may have one (README, "A quick preview").

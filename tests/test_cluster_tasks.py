@@ -17,10 +17,12 @@ from osgeo_utils.samples.validate_cloud_optimized_geotiff import validate
 
 from neural_hillshade_cli import cluster, cog, tiff
 from neural_hillshade_cli.cluster import ClusterRun
-from rasters import ROOT, read, write_dem
+from rasters import ROOT, overview_cells, read, rgba_levels, write_dem
 from recorder import Recorder
-from relief_shading_plugin.core import Report, ShadeOptions, ShadingError, Window, cut, plan_run, shade_dem
+from relief_shading_plugin.core import (ColourTable, Colouring, Report, ShadeOptions, ShadingError, Window, cut,
+                                        plan_run, shade_dem)
 from relief_shading_plugin.core.blocks import block_tiles
+from relief_shading_plugin.core.colour import ColourWriter
 from relief_shading_plugin.core.grid import Grid
 from relief_shading_plugin.core.raster_io import ShadingWriter
 from relief_shading_plugin.core.windows import window_grid
@@ -262,11 +264,11 @@ def flaky_corner(monkeypatch):
     a function that sets failures and returns the tries made."""
     tries, failing, shade_area = [], [0], cluster.shade_area
 
-    def flaky(plan, model, area, path):
+    def flaky(plan, model, area, path, **options):
         if (area.row, area.col) == (0, 0) and len(tries) < failing[0]:
             tries.append(path)
             raise OSError(f"the disk went away (try {len(tries)})")
-        return shade_area(plan, model, area, path)
+        return shade_area(plan, model, area, path, **options)
 
     monkeypatch.setattr(cluster, "shade_area", flaky)
 
@@ -357,28 +359,19 @@ def grey_levels():
     return levels
 
 
-def overview_cells(levels, level):
-    """The cells of overview `level`: the mean of the cells with data under each (2^level a side, fewer at
-    the right and bottom edges), rounded half up; 0 where none has data."""
-    starts = [np.arange(0, size, 2 ** level) for size in levels.shape]
-
-    def under(values):
-        return np.add.reduceat(np.add.reduceat(values.astype(np.int64), starts[0], axis=0), starts[1], axis=1)
-
-    sums, counts = under(levels), under(levels > 0)
-    return np.where(counts > 0, np.floor(sums / np.maximum(counts, 1) + 0.5), 0)
+def _grey_part(path, levels, part):
+    return _write_levels(path, levels, window_grid(GRID, part))
 
 
-def _parts(levels, seams, folder, big):
+def _parts(levels, seams, folder, big, write=_grey_part):
     """The shading cut at rows and columns `seams` into four parts, [(Window, file)], each written as the
-    core writes one (as a BigTIFF where `big`)."""
+    core writes one (`write`: the grey shading, or the colour relief; as a BigTIFF where `big`)."""
     (row, col), (height, width) = seams, levels.shape
     parts = []
     for top, bottom in ((0, row), (row, height)):
         for left, right in ((0, col), (col, width)):
             part = Window(top, left, bottom - top, right - left)
-            path = _write_levels(folder / f"part_{top}_{left}.tif", levels[top:bottom, left:right],
-                                 window_grid(GRID, part))
+            path = write(folder / f"part_{top}_{left}.tif", levels[top:bottom, left:right], part)
             if big:
                 path = gdal.Translate(path.replace(".tif", "_big.tif"), path, creationOptions=cog.PART_OPTIONS[:-1]
                                       + ["BIGTIFF=YES"]).GetDescription()
@@ -436,6 +429,63 @@ def test_the_cogs_levels_are_the_means_of_the_cells_with_data(grey_levels, tmp_p
                 for offset, count in zip(offsets, counts):
                     part.seek(int(offset))
                     assert part.read(int(count)) in data
+
+
+class _Slope:
+    """Elevations of the grid's cells that rise by a metre a row and a column."""
+
+    def read(self, row, col, rows, cols):
+        return np.add.outer(np.arange(row, row + rows), np.arange(col, col + cols)).astype(np.float32)
+
+
+# black up to the middle grey: cells with data whose colours are 0; towards white, red rising with the
+# grey, green and blue with elevation
+BLACK_SHADOWS = ColourTable("black_shadows", np.array([0.0, 0.5, 1.0]), np.array([0.0, 1.0]),
+                            np.array([[[0, 0, 0], [0, 0, 0], [255, 0, 128]], [[0, 0, 0], [0, 0, 0], [255, 255, 255]]],
+                                     float))
+
+
+def _colour_part(path, levels, part, projection="", metadata=None):
+    """The colour relief of grey levels at `part` of GRID in BLACK_SHADOWS, written as the core writes it (RGBA)."""
+    colouring = Colouring(BLACK_SHADOWS, (0, sum(SHAPE)))
+    writer = ColourWriter(str(path), window_grid(GRID, part), projection, metadata or {}, colouring, _Slope(),
+                          origin=(part.row, part.col))
+    writer.write_levels(Window(0, 0, *levels.shape), levels, levels > 0)
+    writer.commit()
+    return str(path)
+
+
+@pytest.mark.parametrize("seams, missing", [(None, False), ((512, 768), False), ((700, 300), True)],
+                         ids=["one-part", "on-the-tiles", "off-the-tiles-a-part-missing"])
+def test_an_rgba_cogs_levels_are_the_means_of_the_colours_with_data(grey_levels, tmp_path, small_squares, seams,
+                                                                   missing):
+    """The colour relief: every band's overview cells the means of the colours under them whose alpha says
+    data (not darkened by transparent black at the edges of no data), made in squares as the grey ones."""
+    whole = _colour_part(tmp_path / "whole.tif", grey_levels, Window(0, 0, *SHAPE), GRID_PROJECTION, METADATA)
+    output, expected = tmp_path / "cog.tif", gdal.Open(whole).ReadAsArray()
+    if seams is None:
+        cog.write_here(whole, str(output), str(tmp_path), lambda fraction: None)
+    else:
+        parts = _parts(grey_levels, seams, tmp_path, False, _colour_part)
+        if missing:
+            parts.pop()
+            expected[:, seams[0]:, seams[1]:] = 0
+        overviews = cog.overview_count(*SHAPE)
+        made = [(square, cog.make_square(square, meeting, whole_tiles, overviews, str(tmp_path), cog.RGBA))
+                for square, meeting, whole_tiles in cog.squares(*SHAPE, parts)]
+        cog.assemble(whole, parts, made, str(output), str(tmp_path), lambda fraction: None)
+    assert validate(str(output), full_check=True)[:2] == ([], [])
+    ours = gdal.Open(str(output))
+    assert ours.GetMetadata() == gdal.Open(whole).GetMetadata() and METADATA.items() <= ours.GetMetadata().items()
+    assert [ours.GetRasterBand(number).GetColorInterpretation() for number in range(1, 5)] == [
+        gdal.GCI_RedBand, gdal.GCI_GreenBand, gdal.GCI_BlueBand, gdal.GCI_AlphaBand]
+    levels = rgba_levels(output)
+    assert len(levels) == 7
+    for level, pixels in enumerate(levels):
+        np.testing.assert_array_equal(pixels, overview_cells(expected, level, expected[3] > 0),
+                                      err_msg=f"level {level}")
+    assert set(np.unique(levels[3][3])) == {0, 255}, "a cell with data under it is opaque"
+    assert ((expected[:3] == 0).all(0) & (expected[3] == 255)).sum() > 1000, "black cells with data"
 
 
 @pytest.mark.parametrize("options", [["BLOCKXSIZE=512", "BLOCKYSIZE=512"], ["COMPRESS=LZW"], ["PREDICTOR=1"]],

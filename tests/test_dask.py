@@ -116,12 +116,12 @@ import os
 from neural_hillshade_cli import cluster
 cluster.unpatched_shade_area = getattr(cluster, "unpatched_shade_area", cluster.shade_area)
 
-def flaky(plan, model, area, path):
+def flaky(plan, model, area, path, **options):
     if (area.row, area.col) == (0, 0) and len(os.listdir(TRIES)) < FAILURES:
         try_number = len(os.listdir(TRIES)) + 1
         open(os.path.join(TRIES, str(try_number)), "w").close()
         raise OSError(f"the disk went away (try {try_number})")
-    return cluster.unpatched_shade_area(plan, model, area, path)
+    return cluster.unpatched_shade_area(plan, model, area, path, **options)
 
 cluster.shade_area = flaky
 """
