@@ -185,11 +185,12 @@ def _water(options, grid, projection, workdir):
     return None if mask is None else Water(mask.GetDescription(), np.zeros(1), options.water_nodata)
 
 
-def colour_shading(shading_path, input_path, output_path, table, options, report, workdir):
+def colour_shading(shading_path, input_path, output_path, table, options, report, workdir, target=None):
     """Colour the grey shading at `shading_path` with `table` (a ColourTable) at the elevations of band
     `options.band` of the DEM at `input_path` (warped onto the shading's grid), into an RGBA GeoTIFF at
-    `output_path`; `options` (ShadeOptions, checked as a run checks them): the band, Z_FACTOR, Z_MIN and
-    Z_MAX, the water. Temporary files go into `workdir`. Returns a ColourResult."""
+    `output_path` (written at `target` instead where given, for the caller to move there); `options`
+    (ShadeOptions, checked as a run checks them): the band, Z_FACTOR, Z_MIN and Z_MAX, the water.
+    Temporary files go into `workdir`. Returns a ColourResult."""
     started = time.perf_counter()
     shading = _open_shading(shading_path)
     dataset = open_elevation(input_path, options.band)
@@ -204,7 +205,8 @@ def colour_shading(shading_path, input_path, output_path, table, options, report
     z_min, z_max, _ = unit.in_metres(scanned, report)   # Z_MIN and Z_MAX, or as a run scans the DEM
     colouring = Colouring(table, (z_min, z_max) if options.z_min is None else (options.z_min, options.z_max))
     water = _water(options, grid, shading.GetProjection(), workdir)
-    writer = colouring.writer(output_path, grid, shading.GetProjection(), shading.GetMetadata(), elevations, water)
+    writer = colouring.writer(target or output_path, grid, shading.GetProjection(), shading.GetMetadata(),
+                              elevations, water)
     try:
         windows = cut(Window(0, 0, grid.height, grid.width), WINDOW)
         for done, window in enumerate(windows, 1):
@@ -223,5 +225,6 @@ def colour_shading(shading_path, input_path, output_path, table, options, report
         raise
     seconds = time.perf_counter() - started
     report.info(f"Coloured {grid.width} x {grid.height} cells with {table.name} over elevations "
-                f"{colouring.z_range[0]:.5g} to {colouring.z_range[1]:.5g} in {seconds:.2f} s; wrote {writer.path}.")
+                f"{colouring.z_range[0]:.5g} to {colouring.z_range[1]:.5g} in {seconds:.2f} s"
+                + ("." if target else f"; wrote {writer.path}."))
     return ColourResult(writer.path, table.name, colouring.z_range, seconds)

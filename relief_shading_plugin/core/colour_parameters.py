@@ -6,7 +6,7 @@ import dataclasses
 from .parameter_table import PARAMETERS, Parameter
 
 SHADING = Parameter(
-    'shading', 'shading', option=False, metavar='SHADING.tif',
+    'shading', 'shading', option=False, metavar='SHADING.tif', group='colour',
     label='Grey shading to colour (optional)',
     help=('A grey relief shading of the elevation layer, such as the result of Neural hillshade (1 darkest to 255 '
           'white, 0 no data), in any CRS: its cells are coloured, and the result lies on its grid. Empty: the '
@@ -15,7 +15,7 @@ SHADING = Parameter(
     shell_help=('a grey shading of the DEM to colour, such as the output of neural-hillshade (default: the DEM is '
                 'shaded first with the options below, in the same run)'))
 COLOURS = Parameter(
-    'colours', 'colours', option=False, default='swiss', metavar='NAME|FILE',
+    'colours', 'colours', option=False, default='swiss', metavar='NAME|FILE', group='colour',
     label='Colour table',
     help=('The colour of every pair of light and elevation, as in Jenny and Hurni (2006): "swiss" after the Swiss '
           "national maps and Imhof's reliefs, warm yellowish lights and blue-violet shadows, strongest on the "

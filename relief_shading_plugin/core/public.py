@@ -169,14 +169,16 @@ def shade_dem(input_path, output_path, model_path, options=None, report=None, fo
 
 @letting_go_on_failure
 def colour_dem(input_path, output_path, colours="swiss", model_path=None, options=None, shading=None, report=None,
-               cache=None):
+               cache=None, folder=None):
     """The colour relief of band `options.band` of a DEM: an RGBA GeoTIFF at `output_path`, each cell in the
     colour of `colours` (a ColourTable, or what load_colour_table reads) at its grey and elevation. The grey
     shading at `shading` (on its grid), or with `shading` None the DEM shaded first by shade_dem with
-    `model_path`, `options` and `cache`, in the same run. Returns a ColourResult."""
+    `model_path`, `options` and `cache`, in the same run. `folder`: the caller's run folder, as shade_dem
+    takes it (the colour relief in folder/shading.tif, for the caller to move). Returns a ColourResult."""
     options, report, table = options or ShadeOptions(), report or Report(), _table(colours)
     if shading is None:
-        result = shade_dem(input_path, output_path, model_path, options, report, cache=cache, colours=table)
+        result = shade_dem(input_path, output_path, model_path, options, report, folder, cache, colours=table)
         return ColourResult(result.path, table.name, result.z_range, result.seconds, result)
-    with gdal_exceptions(), _run_folder(None) as workdir:
-        return colour_shading(shading, input_path, output_path, table, options, report, workdir)
+    with gdal_exceptions(), _run_folder(folder) as workdir:
+        target = None if folder is None else os.path.join(folder, "shading.tif")
+        return colour_shading(shading, input_path, output_path, table, options, report, workdir, target)
