@@ -1,9 +1,8 @@
-"""The command `neural-hillshade DEM OUTPUT`: options, messages, exit status, and the run."""
-import argparse
+"""The command `neural-hillshade DEM OUTPUT` (and `neural-hillshade colour DEM OUTPUT`, colour_command.py):
+its options, messages, exit status, and the run."""
 import contextlib
 import functools
 import os
-import re
 import shutil
 import signal
 import sys
@@ -12,21 +11,22 @@ import time
 
 from osgeo import gdal
 
-from relief_shading_plugin.core import (DEFAULT_MODEL, PARAMETERS, SHELL, Report, ShadeOptions, ShadingError,
-                                        choose_model, disk_space_checked, naming, plan_run, shade_dem, shipped_models)
+from relief_shading_plugin.core import (PARAMETERS, SHELL, Colouring, Report, ShadeOptions, ShadingError, choose_model,
+                                        colour_dem, disk_space_checked, naming, plan_run, shade_dem, shipped_models)
 
-from .cog import assemble, mosaic, write_here
+from . import colour_command, options
+from .cog import RGBA, assemble, mosaic, write_here
 
 gdal.UseExceptions()
 
 PROG = "neural-hillshade"
-BAD_INPUT, FAILED, CANCELLED = 2, 1, 130
+BAD_INPUT, FAILED, CANCELLED = options.BAD_INPUT, 1, 130
 BAR = 40   # characters of the progress bar on a terminal
-# what the COG takes beside the shading, in bytes a cell of it at most: the overviews the squares make
-# (a third) and the COG (its tiles and overviews, 4/3); on a cluster also the squares' own tiles of the
-# full resolution, where blocks do not start on the COG's tiles (1)
+# what the COG takes beside the shading, in bytes a cell and band of it at most: the overviews the squares
+# make (a third) and the COG (its tiles and overviews, 4/3); on a cluster also the squares' own tiles of
+# the full resolution, where blocks do not start on the COG's tiles (1)
 COG = "the Cloud-Optimized GeoTIFF with the files it is made of"
-COG_HERE, COG_ON_A_CLUSTER = (1 / 3 + 4 / 3, COG), (1 / 3 + 4 / 3 + 1, COG)
+COG_HERE, COG_ON_A_CLUSTER = 1 / 3 + 4 / 3, 1 / 3 + 4 / 3 + 1
 
 DESCRIPTION = """\
 Draws a Swiss-style relief shading of an elevation model (DEM) with a neural network trained on
@@ -45,94 +45,14 @@ examples:
   neural-hillshade --workers 8 big_dem.vrt shading.tif
   neural-hillshade --scheduler tcp://10.0.0.1:8786 /vsicurl/https://example.org/dem.tif /shared/shading.tif
 
-exit status: 0 shaded, 1 failed, 2 bad input or options, 130 cancelled; a run that does not
-finish leaves no OUTPUT."""
+the Swiss-style colour relief, the shading coloured by light and elevation (its options: colour --help):
+  neural-hillshade colour dem.tif relief.tif
 
-# the groups of the core's parameters in --help, and what heads them
-GROUPS = {"shading": None, "tone": "  Adjust the network's shading to your map; each leaves it as it is by default.",
-          "water": None, "advanced": None}
-
-
-def _number(text, low=None, high=None, whole=False):
-    try:
-        value = int(text) if whole else float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a {'whole ' if whole else ''}number") from None
-    if (low is not None and value < low) or (high is not None and value > high):
-        span = f"from {low:g} to {high:g}" if high is not None else f"at least {low:g}"
-        raise argparse.ArgumentTypeError(f"{text} is out of range: give {span}")
-    return value
-
-
-def _count(low):
-    return lambda text: _number(text, low, whole=True)
-
-
-def _between(low, high):
-    return lambda text: _number(text, low, high)
-
-
-def _address(text):
-    if not re.fullmatch(r"\w+://.+:\d+", text):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a scheduler address such as tcp://10.0.0.1:8786")
-    return text
-
-
-class Parser(argparse.ArgumentParser):
-    def error(self, message):
-        """One line, and the exit status of bad input."""
-        self.exit(BAD_INPUT, f"{self.prog}: error: {message}\n")
-
-
-def _value_type(parameter):
-    """What argparse makes of the option's text: a number in the parameter's range, or the text."""
-    if parameter.kind in ("band", "integer"):
-        return _count(parameter.minimum)
-    if parameter.kind == "number" and parameter.minimum is not None:
-        return _between(parameter.minimum, parameter.maximum)
-    return _number if parameter.kind in ("number", "extent") else None
-
-
-def _add(where, parameter, models):
-    """The option (or positional argument) of a parameter of the core's table."""
-    text = parameter.shell_help.format(default=parameter.default, models=", ".join(models),
-                                       default_model=DEFAULT_MODEL)
-    if parameter.group == "tone":
-        text = f"{parameter.minimum:g} to {parameter.maximum:g}: {text}"
-    if parameter.kind in ("raster", "destination"):
-        return where.add_argument(parameter.name, metavar=parameter.metavar, help=text)
-    if parameter.kind == "flag":
-        return where.add_argument(parameter.flag, action="store_true", help=text)
-    extra = {"choices": list(models) if parameter.kind == "model" else parameter.choices or None,
-             "nargs": 4 if parameter.kind == "extent" else None, "type": _value_type(parameter)}
-    return where.add_argument(parameter.flag, default=parameter.default, help=text,
-                              metavar=None if parameter.kind == "choice" else parameter.metavar,
-                              **{key: value for key, value in extra.items() if value is not None})
+""" + options.EXIT_STATUS
 
 
 def parser():
-    models = shipped_models()
-    p = Parser(prog=PROG, description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    groups = {name: p.add_argument_group(name, heading) for name, heading in GROUPS.items()}
-    which = groups["shading"].add_mutually_exclusive_group()   # a shipped model, or a file of one's own
-    for parameter in PARAMETERS:
-        if parameter.shell:
-            where = p if parameter.kind in ("raster", "destination") else \
-                which if parameter.kind in ("model", "file") else groups[parameter.group]
-            _add(where, parameter, models)
-    cluster = p.add_argument_group("beyond one machine", "  The DEM, the model and the folder of OUTPUT must be at the "
-                                   "same paths on every worker\n  (a shared file system; the DEM may also be a GDAL "
-                                   "network path).\n  The result is the same, cell for cell, as in one process.")
-    where = cluster.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_count(1), metavar="N", help="shade on N processes of this computer, one "
-                       "core each (a local Dask cluster)")
-    where.add_argument("--scheduler", type=_address, metavar="tcp://HOST:PORT", help="shade on the workers of a "
-                       "running Dask cluster (started with dask scheduler and dask worker)")
-    cluster.add_argument("--block-size", type=_count(1), metavar="CELLS", help="cells per side of square blocks "
-                         "for the workers to shade one at a time (default: blocks along the tile lattice, as few "
-                         "and as large as keep every worker busy, so that few tiles at their edges are shaded "
-                         "twice; sides on 256 cells let the COG take the blocks' tiles as they are)")
-    return p
+    return options.parser(PROG, DESCRIPTION, EPILOG, PARAMETERS)
 
 
 class TerminalReport(Report):
@@ -188,7 +108,7 @@ def _model(args, report):
 def _run_folder(output):
     """A hidden folder beside OUTPUT for everything a run writes before OUTPUT itself."""
     if os.path.splitext(output)[1].lower() not in (".tif", ".tiff"):
-        raise ShadingError(f"OUTPUT {output} must end in .tif: the shading is written as a Cloud-Optimized GeoTIFF.")
+        raise ShadingError(f"OUTPUT {output} must end in .tif: it is written as a Cloud-Optimized GeoTIFF.")
     if os.path.isdir(output):
         raise ShadingError(f"OUTPUT {output} is a folder; name the .tif file to write.")
     try:
@@ -212,27 +132,37 @@ def _remove(folder, tries=5):
         time.sleep(0.2)
 
 
-def shade_to_cog(args, report):
-    """Plan, shade in this process or on the cluster, write the COG to OUTPUT; the run's folder goes away."""
+def shade_to_cog(args, report, colours=None, shading=None):
+    """Plan, shade in this process or on the cluster, write the COG to OUTPUT; the run's folder goes away.
+    With `colours` (a ColourTable), the colour relief in RGBA instead: of the grey `shading` where given
+    (coloured in this process), else shaded and coloured block by block."""
     started = time.perf_counter()
     output = os.path.abspath(args.output)
-    dem, model = _path(args.input), _model(args, report)   # the same paths on every worker
+    dem, model = _path(args.input), None if shading else _model(args, report)   # the same paths on every worker
+    bands = 1 if colours is None else RGBA
+    here, on_a_cluster = (bands * COG_HERE, COG), (bands * COG_ON_A_CLUSTER, COG)
     folder = _run_folder(output)
     try:
         if args.workers or args.scheduler:
             from .cluster import ClusterRun   # dask only where a cluster is asked for
             with ClusterRun(args.block_size, report, args.device, args.workers, args.scheduler) as run:
                 plan = plan_run(dem, output, model, _options(args), report, folder, scan=run.scan,
-                                made_of_shading=(COG_ON_A_CLUSTER,))
-                cog = (folder, COG_ON_A_CLUSTER, plan.area.size)
+                                made_of_shading=(on_a_cluster,))
+                colouring = None if colours is None else Colouring(colours, plan.z_range)
+                cog = (folder, on_a_cluster, plan.area.size)
                 with _cog_space(*cog):   # the squares of the COG are tasks beside the blocks
-                    blocks, made = run.shade_blocks(plan, folder)
-            reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"))
+                    blocks, made = run.shade_blocks(plan, folder, colouring)
+            reference = mosaic(plan, blocks, os.path.join(folder, "blocks.vrt"), colouring and colouring.metadata)
             parts = [(block.shifted(-plan.area.row, -plan.area.col), path) for block, path in blocks]
             write = functools.partial(assemble, reference, parts, made)
         else:
-            shading = shade_dem(dem, output, model, _options(args), report, folder, made_of_shading=(COG_HERE,)).path
-            cog, write = (folder, COG_HERE, _cells(shading)), functools.partial(write_here, shading)
+            if shading:
+                path = colour_dem(dem, output, colours, options=_options(args), shading=shading, report=report,
+                                  folder=folder).path
+            else:
+                path = shade_dem(dem, output, model, _options(args), report, folder, made_of_shading=(here,),
+                                 colours=colours).path
+            cog, write = (folder, here, _cells(path)), functools.partial(write_here, path)
         report.info("Writing the Cloud-Optimized GeoTIFF (DEFLATE, with overviews), its tiles copied as "
                     "they were shaded.")
         writing = time.perf_counter()
@@ -269,17 +199,21 @@ def _one_line(error):
 
 
 def main(argv=None):
-    options = parser()
-    args = options.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else [str(arg) for arg in argv]
+    colour = argv[:1] == [colour_command.COLOUR]   # the subcommand, else the DEM
+    given = colour_command.parser(PROG) if colour else parser()
+    args = given.parse_args(argv[colour:])
     if args.block_size and not (args.workers or args.scheduler):
-        options.error("--block-size splits the work over a cluster: give --workers or --scheduler too")
+        given.error("--block-size splits the work over a cluster: give --workers or --scheduler too")
     if (args.water_layer or args.water_nodata) and not args.water:
-        options.error("--water-layer and --water-nodata tell how to read and shade --water: give --water too")
+        given.error("--water-layer and --water-nodata tell how to read and shade --water: give --water too")
+    if colour:
+        colour_command.check(args, given)
     signal.signal(signal.SIGTERM, signal.default_int_handler)   # a stopped run cleans up as after Ctrl-C
     report = TerminalReport()
     try:
         with naming(SHELL):   # the core's messages name the options as this command does
-            shade_to_cog(args, report)
+            shade_to_cog(args, report, *(colour_command.colour_relief(args) if colour else ()))
     except ShadingError as error:
         status, message = BAD_INPUT, f"error: {_one_line(error)}"
     except KeyboardInterrupt:
