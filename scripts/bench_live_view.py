@@ -1,9 +1,9 @@
-"""The live view's bench rows: in a real desktop QGIS under Xvfb, a 1000 x 700-pixel canvas panned N
-times at each zoom (the DEM's cells, 2.5x and 5x): the seconds from setting the canvas's extent to the
-end of the canvas's render after the view was drawn (median of N; the first view of each zoom apart),
-and of that, until the view was drawn. On the DEMs of bench_views.py: the 5000 x 5000 bench DEM
-(bench.py's, 20 m cells, no nodata), its terrain warped to UTM 32N (nodata in its margin) and the
-Kattegat coast with its sea as nodata.
+"""The live view's bench rows: in a real desktop QGIS under Xvfb, a 1000 x 700-pixel canvas panned N times
+at each zoom (the DEM's cells, 2.5x and 5x) for the grey view and N for the colour relief in swiss,
+alternated: the seconds from setting the canvas's extent to the end of the canvas's render after the
+view was drawn (median of N; the first view of each zoom apart), and of that, until the view was drawn.
+On the DEMs of bench_views.py: the 5000 x 5000 bench DEM (bench.py's, 20 m cells, no nodata), its
+terrain warped to UTM 32N (nodata in its margin) and the Kattegat coast with its sea as nodata.
 
     python scripts/bench_live_view.py [--views 10] [--size 5000]
 
@@ -23,7 +23,9 @@ def rows(report, name):
     canvas = "x".join(str(side) for side in report["canvas"])
     for zoom in report["zooms"]:
         cells = " x ".join(str(side) for side in zoom["cells"])
-        yield (f"{name}: live view {canvas} px, zoom {zoom['zoom']:g}x ({cells} cells of {zoom['cell_size']:.4g} m): "
+        colours = "grey" if zoom["colours"] == "grey" else f"colour relief in {zoom['colours']}"
+        yield (f"{name}: live view {canvas} px, zoom {zoom['zoom']:g}x, {colours} ({cells} cells of "
+               f"{zoom['cell_size']:.4g} m): "
                f"{zoom['median']:.2f} s to the drawn map, {zoom['median_shaded']:.2f} s to the view's layer, "
                f"{zoom['median_core']:.2f} s of shade_dem "
                f"(median of {len(zoom['total'])}; first view {zoom['first'][0]:.2f} s)")

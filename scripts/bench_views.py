@@ -1,9 +1,11 @@
 """The core's bench rows for views: a 1000 x 700-cell view at the DEM's cells, 2.5x and 5x, shaded by
 shade_dem in one process through one ShadingCache (as the live view does): the first view of each zoom
 (the pyramid built, the tile size new to onnxruntime) and the median of the next VIEWS, each panned
-elsewhere. On four DEMs: the 5000 x 5000 bench DEM (no nodata), the same terrain warped to UTM 32N
-(nodata in its margin), that warp with its holes filled beforehand (no nodata: the same cells to read
-and resample, no hole), and the Kattegat coast warped to UTM 32N with its sea as nodata.
+elsewhere; grey, and beside it the colour relief in swiss (the live view's colour table), their views
+alternated in the same pass: the colour view first at every other extent. On four DEMs: the 5000 x 5000
+bench DEM (no nodata), the same terrain warped to UTM 32N (nodata in its margin), that warp with its
+holes filled beforehand (no nodata: the same cells to read and resample, no hole), and the Kattegat
+coast warped to UTM 32N with its sea as nodata.
 
     python scripts/bench_views.py [--views 10] [--size 5000]
 """
@@ -24,6 +26,7 @@ gdal.UseExceptions()
 
 CANVAS = (1000, 700)   # pixels: columns, rows
 ZOOMS = (1, 2.5, 5)    # the canvas's cells, in the DEM's
+KINDS = {"grey": None, "colour relief in swiss": "swiss"}   # the views compared, by shade_dem's colours
 KATTEGAT = os.path.join(os.path.dirname(SOURCE), "kattegat_coast_lowland_3arcsec.tif")
 
 
@@ -65,23 +68,27 @@ def view_extent(dataset, zoom, col, row):
 
 
 def bench_views(dem, model, views, folder):
-    """Rows of the views of `dem` at each zoom, panned by a fifth of the canvas about its centre."""
+    """Rows of the views of `dem` at each zoom, panned by a fifth of the canvas about its centre: each
+    extent shaded grey and in colour, which goes first by turns."""
     dataset = gdal.Open(dem)
     width, height, cell = dataset.RasterXSize, dataset.RasterYSize, dataset.GetGeoTransform()[1]
     dataset = None
     cache, out = ShadingCache(os.path.join(folder, "cache")), os.path.join(folder, "view.tif")
     for zoom in ZOOMS:
-        seconds = []
+        seconds = {kind: [] for kind in KINDS}
         for index in range(views + 1):
             col = width / 2 + (index % 5 - 2) * CANVAS[0] / 5 * zoom
             row = height / 2 + (index % 3 - 1) * CANVAS[1] / 5 * zoom
-            extent = view_extent(gdal.Open(dem), zoom, col, row)
-            started = time.perf_counter()
-            shade_dem(dem, out, model, ShadeOptions(extent=extent, cell_size=None if zoom == 1 else cell * zoom),
-                      cache=cache)
-            seconds.append(time.perf_counter() - started)
-        yield (f"{os.path.basename(dem)}: core view {CANVAS[0]} x {CANVAS[1]} cells at {zoom:g}x the DEM's "
-               f"cells: {statistics.median(seconds[1:]):.2f} s (median of {views}; first view {seconds[0]:.2f} s)")
+            options = ShadeOptions(extent=view_extent(gdal.Open(dem), zoom, col, row),
+                                   cell_size=None if zoom == 1 else cell * zoom)
+            for kind in list(KINDS)[::-1] if index % 2 else KINDS:
+                started = time.perf_counter()
+                shade_dem(dem, out, model, options, cache=cache, colours=KINDS[kind])
+                seconds[kind].append(time.perf_counter() - started)
+        for kind in KINDS:
+            yield (f"{os.path.basename(dem)}: core view {CANVAS[0]} x {CANVAS[1]} cells at {zoom:g}x the DEM's "
+                   f"cells, {kind}: {statistics.median(seconds[kind][1:]):.2f} s (median of {views}; first view "
+                   f"{seconds[kind][0]:.2f} s)")
 
 
 def main():

@@ -10,8 +10,9 @@ is read back, a bad value's message, a view held mid-run (ShadingTask's test hoo
 newer one and a lake chosen as water are watched; the plugin is unloaded at the end. Each step waits
 for what it watches, not for a time: the steps hold on a slow or loaded machine.
 "test" ends with the README's pictures (live_view.png, live_view_changed.png).
-"bench": on a 1000 x 700-pixel canvas, at the DEM's cells, 2.5x and 5x, N pans each: the seconds from
-setting the canvas's extent to the end of the canvas's render after the view was drawn.
+"bench": on a 1000 x 700-pixel canvas, at the DEM's cells, 2.5x and 5x, N pans each of the grey view and
+of the colour relief in swiss, alternated: the seconds from setting the canvas's extent to the end of
+the canvas's render after the view was drawn.
 FOLDER/report.json tells what was seen ("error": the traceback of a failure)."""
 import json
 import os
@@ -36,6 +37,7 @@ OUT = SETTINGS["out"]
 PLUGIN_FOLDER = os.sep + os.path.join("plugins", "neural_hillshade") + os.sep
 BENCH_CANVAS = (1000, 700)
 BENCH_ZOOMS = (1.0, 2.5, 5.0)
+BENCH_COLOURS = ("grey", "swiss")   # the panel's choices, each pan in one: grey, swiss; swiss, grey; ...
 report = {}
 
 
@@ -270,8 +272,16 @@ def test_scenario():
     unload()
 
 
+def choose_colours(view, name):
+    """The panel's colour table, set without the view that its change would start: the next pan's."""
+    view.panel.colours.blockSignals(True)
+    view.panel.colours.setCurrentText(name)
+    view.panel.colours.blockSignals(False)
+
+
 def bench_scenario():
-    """N pans at each zoom on a 1000 x 700 canvas; the first view of each zoom is reported apart."""
+    """N pans of each colour choice at each zoom on a 1000 x 700 canvas, the choices alternated (each first
+    in every other pair); the first view of each choice at each zoom is reported apart."""
     window, canvas = iface.mainWindow(), iface.mapCanvas()
     window.resize(1700, 1000)
     frame = 2 * canvas.frameWidth()   # the map is drawn inside the canvas's frame
@@ -291,8 +301,10 @@ def bench_scenario():
     report["zooms"] = []
     for zoom in BENCH_ZOOMS:
         width, height = BENCH_CANVAS[0] * cell * zoom, BENCH_CANVAS[1] * cell * zoom
-        rows = {"zoom": zoom, "total": [], "shaded": [], "core": []}
-        for number in range(SETTINGS["views"] + 1):
+        rows = {name: {"zoom": zoom, "colours": name, "total": [], "shaded": [], "core": []} for name in BENCH_COLOURS}
+        for number in range(len(BENCH_COLOURS) * (SETTINGS["views"] + 1)):
+            row = rows[BENCH_COLOURS[(number + number // 2) % 2]]
+            choose_colours(view, row["colours"])
             # pans along a diagonal of the DEM, each to ground the last view did not show
             fraction = (number % 6 + 0.5) / 6
             x = extent.xMinimum() + width / 2 + fraction * max(0.0, extent.width() - width)
@@ -306,18 +318,19 @@ def bench_scenario():
             yield from watch.until_rendered(f"a view at zoom {zoom}")
             entry = view.views[-1]
             seconds = [watch.rendered_at - started, watch.drawn_at - started]
-            if number == 0:
-                rows["first"] = seconds
+            if "first" not in row:
+                row["first"] = seconds
                 continue
-            rows["total"].append(seconds[0])
-            rows["shaded"].append(seconds[1])
-            rows["core"].append(entry["seconds"])
-            rows["cells"] = [view.layer.width(), view.layer.height()]
-            rows["cell_size"] = entry["cell_size"]
-        rows["median"] = statistics.median(rows["total"])
-        rows["median_shaded"] = statistics.median(rows["shaded"])
-        rows["median_core"] = statistics.median(rows["core"])
-        report["zooms"].append(rows)
+            row["total"].append(seconds[0])
+            row["shaded"].append(seconds[1])
+            row["core"].append(entry["seconds"])
+            row["cells"] = [view.layer.width(), view.layer.height()]
+            row["cell_size"] = entry["cell_size"]
+        for row in rows.values():
+            row["median"] = statistics.median(row["total"])
+            row["median_shaded"] = statistics.median(row["shaded"])
+            row["median_core"] = statistics.median(row["core"])
+            report["zooms"].append(row)
     report["mupp"] = canvas.mapUnitsPerPixel()
 
 
