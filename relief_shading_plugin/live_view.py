@@ -74,6 +74,12 @@ class LiveView(QgsDockWidget):
         self.timer.setSingleShot(True)
         self.timer.setInterval(QUIET_MS)
         self.timer.timeout.connect(self.quiet)
+        # the DEM list told after QGIS has removed layers; the dock's own timer dies with it, so it never
+        # fires into a dock already unloaded (a free single shot would, and Qt would abort)
+        self.after_removal = QTimer(self)
+        self.after_removal.setSingleShot(True)
+        self.after_removal.setInterval(0)
+        self.after_removal.timeout.connect(self.keep_the_view_out_of_the_dems)
         self.canvas.extentsChanged.connect(self.schedule)
         self.panel.changed.connect(self.schedule)
         self.panel.dem.layerChanged.connect(self.schedule)
@@ -208,7 +214,7 @@ class LiveView(QgsDockWidget):
             self.remove_file(self.layer.source())
             self.layer = None
             # not while QGIS removes layers: the combo box's model is changing
-            QTimer.singleShot(0, self.keep_the_view_out_of_the_dems)
+            self.after_removal.start()
 
     def keep_the_view_out_of_the_dems(self):
         self.panel.dem.setExceptedLayerList([self.layer] if self.layer is not None else [])
@@ -270,6 +276,7 @@ class LiveView(QgsDockWidget):
     def close_session(self):
         """Unload: stop shading, take the view layer away and remove the session's files."""
         self.timer.stop()
+        self.after_removal.stop()
         self.canvas.extentsChanged.disconnect(self.schedule)
         QgsProject.instance().layerWillBeRemoved.disconnect(self.layer_removed)
         for task in [task for task in (self.running, *self.saves) if task is not None]:
