@@ -54,3 +54,50 @@ def test_progress_and_cancel(provider, tmp_path):
     with pytest.raises(QgsProcessingException, match="Cancelled: no output was written"):
         run({"INPUT": DHM25, "TILE_SIZE": 256, "OUTPUT": str(tmp_path / "relief.tif")}, feedback, "colour")
     assert seen and seen[0] < 100 and os.listdir(tmp_path) == []
+
+
+def test_a_graphical_model_that_shades_then_colours_gives_the_one_runs_colours(provider, tmp_path):
+    """A model made in the Graphical Modeler, as a cartographer chains the two: the DEM shaded at 10 m
+    cells, its shading coloured in swiss; saved, opened again and run, it gives the colours of one colour
+    run with the same parameters, on its grid."""
+    from qgis.core import (QgsProcessingModelAlgorithm, QgsProcessingModelChildAlgorithm,
+                           QgsProcessingModelChildParameterSource, QgsProcessingModelOutput,
+                           QgsProcessingModelParameter, QgsProcessingParameterRasterLayer)
+    from osgeo import gdal
+    from processing_run import model_output
+    import processing
+    gdal.UseExceptions()
+    static = lambda value: [QgsProcessingModelChildParameterSource.fromStaticValue(value)]
+    model = QgsProcessingModelAlgorithm("Shade, then colour", "tests")
+    dem = QgsProcessingParameterRasterLayer("dem", "DEM")
+    model.addModelParameter(dem, QgsProcessingModelParameter("dem"))
+    shade, colour = QgsProcessingModelChildAlgorithm("neuralhillshade:shade"), \
+        QgsProcessingModelChildAlgorithm("neuralhillshade:colour")
+    shade.setChildId("shade")
+    colour.setChildId("colour")
+    for child in (shade, colour):
+        child.addParameterSources("INPUT", [QgsProcessingModelChildParameterSource.fromModelParameter("dem")])
+        child.addParameterSources("CELL_SIZE", static(10))
+    colour.addParameterSources("SHADING", [QgsProcessingModelChildParameterSource.fromChildOutput("shade", "OUTPUT")])
+    colour.addParameterSources("COLOURS", static("swiss"))
+    output = QgsProcessingModelOutput("relief", "Colour relief")
+    output.setChildId("colour")
+    output.setChildOutputName("OUTPUT")
+    colour.setModelOutputs({"relief": output})
+    model.addChildAlgorithm(shade)
+    model.addChildAlgorithm(colour)
+    path = str(tmp_path / "shade_then_colour.model3")
+    assert model.toFile(path)
+    loaded = QgsProcessingModelAlgorithm()
+    assert loaded.fromFile(path)
+    relief, alone = str(tmp_path / "relief.tif"), str(tmp_path / "alone.tif")
+    name = model_output(loaded, "relief")
+    assert processing.run(loaded, {"dem": DHM25, name: relief})[name] == relief
+    run({"INPUT": DHM25, "CELL_SIZE": 10, "COLOURS": "swiss", "OUTPUT": alone}, algorithm="colour")
+    chained, one_run = (gdal.Open(p).ReadAsArray() for p in (relief, alone))
+    assert chained.shape == one_run.shape and chained.shape[0] == 4
+    # a shading given is coloured at the DEM warped onto its grid, which GDAL's warp interpolates a hair
+    # apart from a run's resampling: a level at most, in a few cells
+    off = np.abs(chained.astype(int) - one_run)
+    assert off.max() <= 1 and (off > 0).mean() < 1e-3 and np.array_equal(chained[3], one_run[3])
+    assert gdal.Open(relief).GetGeoTransform() == gdal.Open(alone).GetGeoTransform()
