@@ -20,7 +20,7 @@ from .scale import cell_size_from_scale
 from .space import check_space, disk_space_checked
 from .tiling import (EXTENT_CONTEXT, SAMPLING_MARGIN, TileGeometry, area_windows, choose_tiles, pooling_blend,
                      read_region)
-from .tone import NEUTRAL, Tone, check_controls
+from .tone import NEUTRAL, Tone, check_controls, flat_tones_meanwhile
 from .water import Water, water_bodies
 from .windows import Window, from_bounds, window_grid
 
@@ -282,6 +282,7 @@ def plan_shading(dataset, model, options, report, workdir, files, scan, cache=No
     azimuth = info.light_azimuth if options.azimuth is None else options.azimuth
     report.info(f"Model: {info.name} ({model.path}); trained for light from {info.light_azimuth:g} degrees "
                 f"on {info.cell_size_m:g} m cells. {model.describe_device()}")
+    flat = flat_tones_meanwhile(model, options)
     grid, native, cell_m = _grid(dataset, options, info, report)
     source, band, scanned = _source(dataset, options, grid, native, workdir, scan, cache, report)
     z_range, k_range = _ranges(info, options, scanned, cell_m, report)
@@ -291,7 +292,7 @@ def plan_shading(dataset, model, options, report, workdir, files, scan, cache=No
     _check_space(files, workdir, grid, area, read_region(rotation, tiles, grid.height, grid.width, needed),
                  scanned[2], options.water is not None and cache is None)
     water = _burnt_water(dataset, options, grid, (source, band), scanned, workdir, report, cache)
-    tone = Tone.of(options, model, z_range, k_range, azimuth, cell_m, needed=water is not None)
+    tone = Tone.of(options, flat, z_range, k_range, azimuth, cell_m, needed=water is not None)
     if tone is not None:
         report.info(_describe_tone(tone, water))
     report.info(_describe_area(area, grid, len(needed), tiles))

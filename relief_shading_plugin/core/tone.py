@@ -40,15 +40,28 @@ def check_controls(options):
 
 
 def flat_tones(model, levels=FLAT_LEVELS):
-    """The network's shading of perfectly flat land at each relative elevation of `levels`, the tiles side
-    by side as a run shades them (the same cells as one at a time, in half the time on two cores)."""
-    size, at_once = model.info.tiles.input_size, model.tiles_at_once
+    """The network's shading of perfectly flat land at each relative elevation of `levels`, on one core
+    where the model shades tiles side by side (the same cells as on all of them)."""
+    size = model.info.tiles.input_size
+    return tuple(float(np.median(model.run(np.full((1, 1, size, size), level, np.float32), side_by_side=True)))
+                 for level in levels)
 
-    def flat_tone(level):
-        tile = np.full((1, 1, size, size), level, np.float32)
-        return float(np.median(model.run(tile, side_by_side=at_once > 1)))
-    with ThreadPoolExecutor(max_workers=at_once) as pool:
-        return tuple(pool.map(flat_tone, levels))
+
+def _chosen(options):
+    """{control: value} of the tone controls that `options` set to change the shading."""
+    return {name: getattr(options, name) for name in NEUTRAL if getattr(options, name) not in (None, NEUTRAL[name])}
+
+
+def flat_tones_meanwhile(model, options):
+    """flat_tones(model) shaded on one core while the run is planned on another (its DEM scanned), as a
+    future; None where the run tones nothing (no control set, no water)."""
+    if not _chosen(options) and options.water is None:
+        return None
+    pool = ThreadPoolExecutor(max_workers=1)
+    try:
+        return pool.submit(flat_tones, model)
+    finally:
+        pool.shutdown(wait=False)
 
 
 def clip_unit(x):
@@ -84,14 +97,13 @@ class Tone:
     flat_detail: float = NEUTRAL["flat_detail"]
 
     @classmethod
-    def of(cls, options, model, z_range, k_range, azimuth, cell_m, needed=False):
+    def of(cls, options, flat, z_range, k_range, azimuth, cell_m, needed=False):
         """The run's controls; None where all are empty or neutral (the shading is left as it is) and
-        the tone is not `needed` (water takes the tone of flat land)."""
-        chosen = {name: getattr(options, name) for name in NEUTRAL
-                  if getattr(options, name) not in (None, NEUTRAL[name])}
+        the tone is not `needed` (water takes the tone of flat land). `flat`: flat_tones_meanwhile's."""
+        chosen = _chosen(options)
         if not chosen and not needed:
             return None
-        return cls(z_range, k_range, azimuth, cell_m, flat_tones(model), **chosen)
+        return cls(z_range, k_range, azimuth, cell_m, flat.result(), **chosen)
 
     def flat_tone(self, z):
         """The network's tone of flat land at elevations z."""
