@@ -18,7 +18,7 @@ gdal.UseExceptions()
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(shutil.which("xvfb-run") is None,
                                  reason="xvfb-run is not installed (make setup installs xvfb and xauth)")]
-PARAMETERS = {"INPUT", "BAND", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE",
+PARAMETERS = {"INPUT", "BAND", "Z_FACTOR", "MODEL", "MODEL_FILE", "AZIMUTH", "K_MIN", "K_MAX", "Z_MIN", "Z_MAX", "CELL_SIZE",
               "MAP_SCALE", "AERIAL_PERSPECTIVE", "CONTRAST", "BRIGHTNESS", "FLAT_DETAIL", "WATER", "WATER_NODATA",
               "EXTENT", "BLEND", "TILE_SIZE", "PRECISION", "DEVICE", "OUTPUT"}
 
