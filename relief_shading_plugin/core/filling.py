@@ -9,9 +9,6 @@ a hole where the view reads, each filled once and kept for the views after on th
 a view that reads no hole fills nothing; and a block with no data within FILL_DISTANCE of it (open
 sea), which the fill would leave as it is, is taken as it is."""
 import itertools
-import os
-import threading
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from osgeo import gdal
@@ -25,7 +22,6 @@ REACH = FILL_DISTANCE // BLOCK   # blocks around a block where the data its fill
 KEPT_CELLS = 4096 * 4096   # a region of more cells is filled as a run fills it: its blocks are not kept
 MANY_WINDOWS = 16     # windows of blocks to fill, at most, before one window around them all
 IN_MEMORY = ["TEMP_FILE_DRIVER=MEM"]   # GDAL's work files of the fill: the same values, and no file
-HALVED = 8   # blocks to fill, at least, that two threads fill in halves (GDAL's fill takes one core)
 
 
 def values_and_valid(band, row, col, rows, cols):
@@ -85,18 +81,6 @@ def _spread(holding, reach):
         ends = total.shape[axis]
         holding = np.take(total, range(2 * reach + 1, ends), axis) - np.take(total, range(ends - 2 * reach - 1), axis) > 0
     return holding
-
-
-def _halves(blocks):
-    """The blocks in two halves across the longer side of the rectangle around them, where there are two
-    cores to fill them and at least HALVED of them; else whole."""
-    if len(blocks) < HALVED or (os.cpu_count() or 1) < 2:
-        return [blocks]
-    spans = [max(block[axis] for block in blocks) - min(block[axis] for block in blocks) for axis in (0, 1)]
-    axis = spans.index(max(spans))
-    middle = sorted(block[axis] for block in blocks)[len(blocks) // 2]
-    return [part for part in ([block for block in blocks if block[axis] < middle],
-                              [block for block in blocks if block[axis] >= middle]) if part]
 
 
 def _cells_of(windows):
@@ -180,7 +164,6 @@ class KeptFill:
         self.height, self.width = dataset.RasterYSize, dataset.RasterXSize
         self.blocks = {}   # (block row, block col) -> (values, valid) of its cells, holes filled
         self._holed = set(self._holding(region))
-        self._reading = threading.Lock()   # GDAL lets one thread at a time read a dataset
 
     def _holding(self, region):
         """The blocks that hold a hole of `region` (a Window): a cell of the copy's mask that is 0."""
@@ -213,16 +196,12 @@ class KeptFill:
         """{block: (values, valid)} of `blocks` and of the blocks that their fills fill alike, kept."""
         data = self._data_around(blocks)
         new = {block: self._as_copied(block) for block in blocks if not data.near(block)}
-        windows = [window for half in _halves([block for block in blocks if block not in new])
-                   for window in _merged(self._window(rectangle, data) for rectangle in _rectangles(half))]
         claimed = set(blocks)   # each block filled by one window: its own, or the first that fills it alike
-        for index, window in enumerate(windows):
+        for window in _merged(self._window(rectangle, data) for rectangle in
+                              _rectangles([block for block in blocks if block not in new])):
             spare = data.exact(window) - claimed
             claimed |= spare
-            windows[index] = (*window, spare)
-        with ThreadPoolExecutor(max_workers=2) as pool:
-            for filled in pool.map(self._filled, windows):
-                new.update(filled)
+            new.update(self._filled((*window, spare)))
         self.kept.keep(new)
         return new
 
@@ -262,9 +241,8 @@ class KeptFill:
         ones that hold a hole and are not kept yet, which a view after will not fill again."""
         top, left, bottom, right, blocks, spare = window
         with reading(self.dem, *self.dem.under(self.height, self.width, top, left, bottom - top, right - left)):
-            with self._reading:
-                copy = gdal.Translate("", self.dataset, format="MEM", bandList=[self.band_index],
-                                      outputType=gdal.GDT_Float32, srcWin=[left, top, right - left, bottom - top])
+            copy = gdal.Translate("", self.dataset, format="MEM", bandList=[self.band_index],
+                                  outputType=gdal.GDT_Float32, srcWin=[left, top, right - left, bottom - top])
             band = copy.GetRasterBand(1)
             holed = _any_per_block(band.GetMaskBand().ReadAsArray() == 0)
             fill_holes(band, IN_MEMORY)
