@@ -23,8 +23,6 @@ from .tiling import output_cells
 
 
 AHEAD = 2   # tiles shaded ahead a thread, beyond those in the network, while a window is finished
-FINISHING = 2   # windows finished (toned) side by side ahead of the one written: the last ones use the cores
-                # that the network has left
 
 
 class TileShader:
@@ -126,13 +124,11 @@ def _finished(plan, elevations, window, shading):
 
 
 def _shade_windows(windows, shader, plan, elevations, writer, area, report):
-    """The block loop: shade the tiles each window needs, finish the window beside the loop, write the
-    windows in their order, forget spent tiles. Windows are cells of the grid, those of `area`, where
-    the writer's raster starts."""
+    """The block loop: shade the tiles each window needs, write the window, forget spent tiles.
+    Windows are cells of the grid, those of `area`, where the writer's raster starts."""
     last_use = {tile: i for i, (_, _, needed) in enumerate(windows) for tile in needed}
     tiles = shader.shaded(list(last_use), area)   # dicts keep the order of first need
     shaded, started = 0, time.perf_counter()
-    finishing, unwritten = ThreadPoolExecutor(max_workers=FINISHING), collections.deque()
     try:
         for index, (window, polygon, needed) in enumerate(windows):
             for tile in needed:
@@ -148,23 +144,14 @@ def _shade_windows(windows, shader, plan, elevations, writer, area, report):
                         seconds = time.perf_counter() - started
                         report.info(f"The first tile took {seconds:.2f} s: about {seconds * len(last_use):.0f} s "
                                     f"for all {len(last_use)} tiles on this computer.")
-            unwritten.append((window, finishing.submit(_finished, plan, elevations, window,
-                                                       shader.on_grid(needed, polygon, window))))
+            shading, valid = _finished(plan, elevations, window, shader.on_grid(needed, polygon, window))
+            writer.write(window.shifted(-area.row, -area.col), shading, valid)
             for tile in needed:
                 if last_use[tile] == index:
                     del shader.cache[tile]
-            while len(unwritten) > FINISHING:
-                _write(writer, area, *unwritten.popleft())
-        while unwritten:
-            _write(writer, area, *unwritten.popleft())
     finally:
-        finishing.shutdown(wait=True, cancel_futures=True)
         tiles.close()
     return len(last_use)
-
-
-def _write(writer, area, window, finished):
-    writer.write(window.shifted(-area.row, -area.col), *finished.result())
 
 
 def write_shading(plan, model, elevations, windows, path, area, report, colouring=None):
