@@ -129,7 +129,8 @@ def test_a_colour_table_draws_the_colour_relief_in_normal_mode_and_grey_goes_bac
     back = shade(view)
     layer = view.layer
     assert back["outcome"] == "shaded" and layer.bandCount() == 1 and layer.blendMode() == MULTIPLY
-    assert layer.renderer().type() == "singlebandgray" and layer.renderer().grayBand() == 1
+    renderer = layer.renderer()   # inputBand() since QGIS 3.38, where grayBand() is deprecated
+    assert renderer.type() == "singlebandgray" and getattr(renderer, "inputBand", renderer.grayBand)() == 1
     levels, transform = bands(layer.source())
     np.testing.assert_array_equal(levels, the_cores(piece, back, view, tmp_path)[0])
     assert "COLOURS" not in view.algorithm_parameters()
